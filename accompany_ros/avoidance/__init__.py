@@ -1,0 +1,41 @@
+"""Obstacle-avoidance terms added to the following command (eq 16).
+
+Obstacles are circles, rows (x, y, radius) in the odom frame. Distances are measured
+edge to edge: d = |p_o - p_r| - r_o - r_robot, so d = 0 is contact and an influence
+distance such as BD's d_s = 0.6 m is free space between the two footprints. Every term
+returns (dv, dw), summed over obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..accompany import Pose
+from ..geometry import to_body, wrap
+
+#: distance floor for potentials that diverge at contact, m
+MIN_DISTANCE = 0.02
+
+
+def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> Iterator[tuple[float, float, float, float]]:
+    """(clearance d, bearing phi in the robot frame, unit away-vector in the robot frame)."""
+    for ox, oy, r in obstacles:
+        dx, dy = float(ox) - robot.x, float(oy) - robot.y
+        dist = math.hypot(dx, dy)
+        d = dist - float(r) - robot_radius
+        phi = wrap(math.atan2(dy, dx) - robot.th)
+        bx, by = to_body(-dx, -dy, robot.th)
+        n = max(dist, 1e-9)
+        yield d, phi, bx / n, by / n
+
+
+def clearance(robot_xy: NDArray[np.float64], obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
+    """Edge-to-edge clearance of every robot position (N, 2) to the nearest obstacle."""
+    if len(obstacles) == 0:
+        return np.full(len(robot_xy), np.inf)
+    d = np.hypot(robot_xy[:, None, 0] - obstacles[None, :, 0], robot_xy[:, None, 1] - obstacles[None, :, 1])
+    return np.min(d - obstacles[None, :, 2], axis=1) - robot_radius

@@ -1,0 +1,1 @@
+"""Following baselines the paper compares the admittance method against."""

@@ -1,0 +1,57 @@
+# accompany_ros controller parameters (ROS 2 params file; also read by the benches).
+# Table 2 values unless marked 'retuned'; units after each value. Load with
+#   ros2 run accompany_ros controller --ros-args --params-file config/controller.yaml
+controller:
+  ros__parameters:
+    rate_hz: 100.0  # Hz, control loop rate
+    side: left  # accompanying side
+    method: admittance  # following method
+    avoidance: bd  # obstacle avoidance method
+    rho_d: 1.0  # m, desired robot-person distance
+    intimate_radius: 0.45  # m, intimate zone radius (rho_d must exceed it)
+    robot_radius: 0.3  # m, robot footprint radius
+    obstacle_radius: 0.3  # m, radius of point obstacles (PoseArray)
+    admittance:
+      m_xy: 1.0  # kg, virtual mass i on x and y (paper 0.01)
+      b_xy: 2.4  # N s/m, virtual damping b on x and y (paper 0.05)
+      k_xy: 1.44  # N/m, virtual stiffness k on x and y (paper 0.20)
+      m_th: 1.0  # kg m^2, virtual inertia i on th (paper 0.01)
+      b_th: 3.0  # N m s/rad, virtual damping b on th (paper 0.05)
+      k_th: 2.25  # N m/rad, virtual stiffness k on th (paper 0.20)
+      gamma: 3.0  # N, interaction force gain gamma (force at contact)
+      n: 3.0  # interaction force order n
+    inner:
+      kpv: 15.1  # 1/s, linear P gain K_pv
+      kdv: 10.0  # linear D gain K_dv
+      kpw: 10.0  # rad/(s m), angular P gain K_pw
+      kdw: 10.2  # rad/m, angular D gain K_dw
+      kpth: 1.3  # 1/s, heading compensation gain K_pth
+      psi: 0.2  # m, heading compensation gate psi on |e_x| and |e_y|
+      deriv_tau: 0.05  # s, time constant of the derivative low-pass
+      feedforward: true  # add the reference's own velocity to the PD output
+    limits:
+      v_max: 1.5  # m/s, maximum forward speed
+      v_min: -0.5  # m/s, minimum (reverse) speed
+      w_max: 2.0  # rad/s, maximum |angular speed|
+      a_max: 1.5  # m/s^2, maximum |linear acceleration| (limiter on)
+      dw_max: 4.0  # rad/s^2, maximum |angular acceleration| (limiter on)
+      accel_limit: true  # apply the acceleration limits to the command
+    vsm_follow:
+      k_s: 4.0  # 1/s^2, spring stiffness per unit virtual mass
+      c_s: 4.0  # 1/s, damper per unit virtual mass
+      k_th: 3.0  # 1/s, heading gain toward the spring direction
+    bd:
+      k0: 60.0  # rad/s, BD gain k0
+      c1: 0.42  # 1/rad, BD bearing decay c1
+      c2: 0.1  # 1/m, BD distance decay c2
+      d_s: 0.6  # m, influence distance, edge to edge
+    apf:
+      eta: 0.4  # m^3/s, repulsive gain eta
+      d0: 0.6  # m, influence distance d0, edge to edge
+      k_v: 1.0  # share of the repulsion on v (heading component)
+      k_w: 4.0  # rad/m, share of the repulsion on w (normal component)
+    vsm_avoid:
+      k_spring: 3.0  # 1/s, spring stiffness
+      d_s: 0.6  # m, spring rest length, edge to edge
+      k_v: 1.0  # share of the spring force on v
+      k_w: 4.0  # rad/m, share of the spring force on w

@@ -1,0 +1,151 @@
+"""Person velocity and walking direction from a stream of timestamped positions.
+
+A pocket beacon's orientation is not the walking direction, so only the position is used.
+A constant-velocity Kalman filter on (x, y, vx, vy) with white-acceleration process noise
+handles irregular sample intervals (AmfiTrack at ~60 Hz with dropouts, VICON at 100 Hz).
+The walking direction is the direction of the filtered velocity while the person moves
+faster than ``heading_speed``; below it the last direction is held (a standing person
+keeps facing the same way, and a noisy near-zero velocity has no meaningful direction).
+The turn rate is the low-passed rate of change of that direction.
+
+A measurement further from the prediction than a person can move in the elapsed time
+(``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
+``reinit_after`` consecutive rejections the filter restarts at the new position, so a
+person who really is elsewhere (after a long dropout) is picked up again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .accompany import PersonState
+from .geometry import wrap
+from .params import param
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorParams:
+    """Constant-velocity person tracker."""
+
+    accel_sigma: float = param(1.5, "white-acceleration noise of the walk model", "m/s^2", 0.01, 20.0)
+    meas_sigma: float = param(0.03, "position measurement noise", "m", 1e-4, 1.0)
+    heading_speed: float = param(0.2, "hold the walking direction below this speed", "m/s", 0.0, 2.0)
+    turn_tau: float = param(0.3, "time constant of the turn-rate low-pass", "s", 0.0, 5.0)
+    max_speed: float = param(3.0, "fastest a person moves (glitch gate)", "m/s", 0.1, 20.0)
+    gate_margin: float = param(0.3, "allowance for noise in the glitch gate", "m", 0.0, 5.0)
+    reinit_after: float = param(10.0, "consecutive rejections before restarting the track", "", 1.0, 1000.0)
+    max_predict: float = param(0.5, "longest extrapolation ahead of the last sample", "s", 0.0, 5.0)
+
+
+#: initial velocity standard deviation of a new track (m/s): unknown, walking pace
+V0_SIGMA = 1.5
+
+
+class PersonEstimator:
+    """Feed :meth:`update` with positions; read :meth:`state` at any later time."""
+
+    def __init__(self, params: EstimatorParams | None = None, initial_heading: float = 0.0) -> None:
+        self.p = params or EstimatorParams()
+        self.x: NDArray[np.float64] = np.zeros(4)
+        self.P: NDArray[np.float64] = np.eye(4)
+        self.t: float | None = None
+        self.heading = initial_heading
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+        self.rejected = 0
+
+    @property
+    def initialised(self) -> bool:
+        return self.t is not None
+
+    def reset(self, initial_heading: float | None = None) -> None:
+        self.t = None
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+        if initial_heading is not None:
+            self.heading = initial_heading
+
+    def _start(self, t: float, x: float, y: float) -> None:
+        self.t = t
+        self.x = np.array([x, y, 0.0, 0.0])
+        r2 = self.p.meas_sigma**2
+        self.P = np.diag([r2, r2, V0_SIGMA**2, V0_SIGMA**2])
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+
+    def _predicted(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.p.accel_sigma**2
+        # discretised white acceleration: per axis [[dt^4/4, dt^3/2], [dt^3/2, dt^2]] q
+        Q1 = q * np.array([[dt**4 / 4.0, dt**3 / 2.0], [dt**3 / 2.0, dt**2]])
+        Q = np.zeros((4, 4))
+        Q[np.ix_([0, 2], [0, 2])] = Q1
+        Q[np.ix_([1, 3], [1, 3])] = Q1
+        return F @ self.x, F @ self.P @ F.T + Q
+
+    def update(self, t: float, x: float, y: float) -> bool:
+        """Add one position measurement; returns False if it was gated out.
+
+        Samples at or before the last accepted time are refused (the caller validates
+        stamps; this keeps the filter consistent if it does not).
+        """
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y)):
+            self.rejected += 1
+            return False
+        if self.t is None:
+            self._start(t, x, y)
+            return True
+        dt = t - self.t
+        if dt <= 0.0:
+            self.rejected += 1
+            return False
+        xp, Pp = self._predicted(dt)
+        innov = np.array([x - xp[0], y - xp[1]])
+        if float(np.hypot(*innov)) > self.p.max_speed * dt + self.p.gate_margin:
+            self.rejected += 1
+            self.rejected_in_row += 1
+            if self.rejected_in_row >= self.p.reinit_after:
+                self._start(t, x, y)
+                return True
+            return False
+        self.rejected_in_row = 0
+        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        K = Pp[:, :2] @ np.linalg.inv(S)
+        self.x = xp + K @ innov
+        self.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ Pp
+        self.t = t
+        self._update_heading(dt)
+        return True
+
+    def _update_heading(self, dt: float) -> None:
+        vx, vy = float(self.x[2]), float(self.x[3])
+        if math.hypot(vx, vy) < self.p.heading_speed:
+            # standing: hold the direction, let the turn rate decay
+            self.turn_rate *= self._blend(dt, keep=True)
+            return
+        new = math.atan2(vy, vx)
+        rate = wrap(new - self.heading) / dt
+        a = self._blend(dt, keep=False)
+        self.turn_rate += a * (rate - self.turn_rate)
+        self.heading = new
+
+    def _blend(self, dt: float, keep: bool) -> float:
+        tau = self.p.turn_tau
+        a = 1.0 if tau <= 0.0 else dt / (tau + dt)
+        return 1.0 - a if keep else a
+
+    def state(self, t: float | None = None) -> PersonState:
+        """The person at time ``t`` (default: the last sample), extrapolated at constant
+        velocity for at most ``max_predict`` seconds."""
+        if self.t is None:
+            raise RuntimeError("no person measurement yet")
+        dt = 0.0 if t is None else min(max(t - self.t, 0.0), self.p.max_predict)
+        x, y, vx, vy = (float(v) for v in self.x)
+        moving = math.hypot(vx, vy) >= self.p.heading_speed
+        w = self.turn_rate if moving else 0.0
+        return PersonState(x + vx * dt, y + vy * dt, wrap(self.heading + w * dt), vx, vy, w)

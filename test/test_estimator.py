@@ -1,0 +1,98 @@
+"""Person estimator: converges on straight and circular walks, holds heading, gates glitches."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from accompany_ros.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.geometry import wrap
+
+
+def _irregular_times(duration: float, rate: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    dt = rng.uniform(0.5, 1.5, int(duration * rate * 1.2)) / rate
+    t = np.cumsum(dt)
+    return t[t < duration]
+
+
+def test_straight_walk_converges() -> None:
+    rng = np.random.default_rng(1)
+    est = PersonEstimator(EstimatorParams(meas_sigma=0.02))
+    for t in _irregular_times(6.0, 60.0):
+        est.update(float(t), 1.2 * t + rng.normal(0, 0.02), 0.5 + rng.normal(0, 0.02))
+    s = est.state()
+    assert abs(s.vx - 1.2) < 0.1 and abs(s.vy) < 0.1
+    assert abs(wrap(s.th)) < 0.1
+    assert abs(s.w) < 0.2
+
+
+def test_circle_converges() -> None:
+    r, v = 3.0, 1.0
+    w = v / r
+    rng = np.random.default_rng(2)
+    est = PersonEstimator()
+    errs = []
+    for t in _irregular_times(20.0, 100.0):
+        a = w * t
+        est.update(float(t), r * math.sin(a) + rng.normal(0, 0.005), r * (1 - math.cos(a)) + rng.normal(0, 0.005))
+        if t > 5.0:
+            s = est.state()
+            errs.append((abs(wrap(s.th - a)), abs(s.w - w), abs(math.hypot(s.vx, s.vy) - v)))
+    e = np.array(errs).mean(axis=0)
+    assert e[0] < 0.1  # heading, rad
+    assert e[1] < 0.1  # turn rate, rad/s
+    assert e[2] < 0.1  # speed, m/s
+
+
+def test_holds_heading_when_standing() -> None:
+    rng = np.random.default_rng(3)
+    est = PersonEstimator()
+    t = 0.0
+    for _ in range(200):  # walk along +y, then stop
+        t += 0.01
+        est.update(t, 0.0, 1.0 * t)
+    y_stop = 1.0 * t
+    for _ in range(500):
+        t += 0.01
+        est.update(t, rng.normal(0, 0.03), y_stop + rng.normal(0, 0.03))
+    s = est.state()
+    assert abs(wrap(s.th - math.pi / 2)) < 0.2
+    assert s.w == 0.0
+
+
+def test_rejects_a_2m_glitch() -> None:
+    est = PersonEstimator()
+    t = 0.0
+    for _ in range(300):
+        t += 0.01
+        est.update(t, 1.0 * t, 0.0)
+    before = est.state()
+    t += 0.01
+    assert not est.update(t, 1.0 * t, 2.0)
+    for _ in range(50):
+        t += 0.01
+        assert est.update(t, 1.0 * t, 0.0)
+    after = est.state()
+    assert abs(after.y) < 0.02 and abs(wrap(after.th - before.th)) < 0.05
+
+
+def test_reacquires_after_long_jump() -> None:
+    est = PersonEstimator(EstimatorParams(reinit_after=5.0))
+    t = 0.0
+    for _ in range(100):
+        t += 0.01
+        est.update(t, 0.0, 0.0)
+    for _ in range(10):  # the person really is 5 m away now
+        t += 0.01
+        est.update(t, 5.0, 0.0)
+    assert abs(est.state().x - 5.0) < 0.1
+
+
+def test_extrapolates_bounded() -> None:
+    est = PersonEstimator()
+    for k in range(1, 200):
+        est.update(k * 0.01, k * 0.01, 0.0)
+    s = est.state(est.t + 10.0 if est.t is not None else 0.0)
+    assert s.x < 1.99 + 0.5 * 1.1 + 0.05

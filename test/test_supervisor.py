@@ -1,0 +1,59 @@
+"""Supervisor: state machine, stamp validation, odom interpolation, stop ramp (no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+from accompany_ros.accompany import Pose
+from accompany_ros.params import LimitParams
+from accompany_ros.supervisor import OdomHistory, StampGate, State, Supervisor, SupervisorParams
+
+
+def test_states_and_reset_on_reacquire() -> None:
+    s = Supervisor(SupervisorParams(person_timeout=0.5, odom_timeout=0.3), LimitParams())
+    assert s.tick(0.0, None, None).state is State.WAITING
+    assert s.tick(0.1, None, 0.1).state is State.WAITING
+    d = s.tick(0.2, 0.2, 0.2)
+    assert d.run and d.state is State.ACCOMPANYING and d.changed and not d.reset
+    d = s.tick(1.0, 0.2, 1.0)
+    assert d.state is State.PERSON_LOST and not d.run
+    d = s.tick(1.1, 1.1, 1.1)
+    assert d.run and d.reset
+    assert not s.tick(1.2, 1.2, 1.2).reset
+    d = s.tick(2.0, 2.0, 1.2)
+    assert d.state is State.ODOM_LOST and not d.run
+
+
+def test_stop_ramp_within_limits() -> None:
+    lim = LimitParams(a_max=1.5, dw_max=4.0)
+    s = Supervisor(SupervisorParams(stop_a=1.0, stop_dw=3.0), lim)
+    s.published(1.2, -0.8)
+    dt = 0.01
+    prev = s.cmd
+    for _ in range(200):
+        v, w = s.stop_command(dt)
+        assert abs(v - prev[0]) <= 1.0 * dt + 1e-12 and abs(w - prev[1]) <= 3.0 * dt + 1e-12
+        prev = (v, w)
+    assert s.cmd == (0.0, 0.0)
+
+
+def test_stamp_gate() -> None:
+    g = StampGate(max_future=0.05)
+    assert g.check(1.0, 1.0) is None
+    assert g.check(1.0, 1.0) == "duplicate"
+    assert g.check(0.9, 1.0) == "out_of_order"
+    assert g.check(2.0, 1.0) == "future"
+    assert g.check(1.1, 1.1, [math.nan]) == "non_finite"
+    assert g.check(1.1, 1.1) is None
+    assert sum(g.rejects.values()) == 4
+
+
+def test_odom_history_interpolates() -> None:
+    h = OdomHistory(horizon=1.0, max_extrapolate=0.1)
+    for k in range(11):
+        h.add(k * 0.1, Pose(k * 0.1, 0.0, 0.0), 1.0, 0.0)
+    p = h.at(0.55)
+    assert p is not None and abs(p.x - 0.55) < 1e-9
+    q = h.at(1.05)
+    assert q is not None and abs(q.x - 1.05) < 1e-9
+    assert h.at(1.5) is None and h.at(-0.1) is None

@@ -23,7 +23,7 @@ from .avoidance.apf import apf_term
 from .avoidance.bd import bd_term
 from .avoidance.vsm import vsm_term
 from .following.pid import pid_follow
-from .following.vsm import VSMFollower
+from .following.vsm import vsm_follow
 from .inner_loop import InnerLoop
 from .limits import Limiter
 from .params import ControllerConfig
@@ -52,14 +52,12 @@ class AccompanyController:
         self.cfg = cfg
         self.inner = InnerLoop(cfg.inner, heading_compensation=cfg.avoidance != "bd2")
         self.admittance = AdmittanceFilter(cfg.admittance, cfg.rho_d)
-        self.vsm = VSMFollower(cfg.vsm_follow)
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.t_prev: float | None = None
 
     def reset(self) -> None:
         self.t_prev = None
         self.admittance.initialised = False
-        self.vsm.vc = None
         self.inner.reset()
         self.limiter.prev = None
 
@@ -96,9 +94,7 @@ class AccompanyController:
             out = pid_follow(self.inner, dt, robot, xd, xd_vel)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "vsm":
-            if first:
-                self.vsm.reset(robot, robot_vel[0])
-            v0, w0 = self.vsm.step(dt, robot, xd, xd_vel)
+            v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)
         else:
             raise ValueError(f"unknown method {cfg.method!r}")
         dv, dw = self._avoidance(robot, obstacles)

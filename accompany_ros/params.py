@@ -60,12 +60,12 @@ class AdmittanceParams:
     convergence time. The paper's values are kept in ``config/controller_paper.yaml``.
     """
 
-    m_xy: float = param(1.0, "virtual mass i on x and y (paper 0.01)", "kg", 1e-4, 1e3)
-    b_xy: float = param(2.4, "virtual damping b on x and y (paper 0.05)", "N s/m", 0.0, 1e4)
-    k_xy: float = param(1.44, "virtual stiffness k on x and y (paper 0.20)", "N/m", 1e-4, 1e4)
-    m_th: float = param(1.0, "virtual inertia i on th (paper 0.01)", "kg m^2", 1e-4, 1e3)
-    b_th: float = param(3.0, "virtual damping b on th (paper 0.05)", "N m s/rad", 0.0, 1e4)
-    k_th: float = param(2.25, "virtual stiffness k on th (paper 0.20)", "N m/rad", 1e-4, 1e4)
+    m_xy: float = param(1.0, "virtual mass i on x and y (retuned; paper 0.01)", "kg", 1e-4, 1e3)
+    b_xy: float = param(2.0, "virtual damping b on x and y (retuned; paper 0.05)", "N s/m", 0.0, 1e4)
+    k_xy: float = param(1.0, "virtual stiffness k on x and y (retuned; paper 0.20)", "N/m", 1e-4, 1e4)
+    m_th: float = param(1.0, "virtual inertia i on th (retuned; paper 0.01)", "kg m^2", 1e-4, 1e3)
+    b_th: float = param(3.0, "virtual damping b on th (retuned; paper 0.05)", "N m s/rad", 0.0, 1e4)
+    k_th: float = param(2.25, "virtual stiffness k on th (retuned; paper 0.20)", "N m/rad", 1e-4, 1e4)
     gamma: float = param(3.0, "interaction force gain gamma (force at contact)", "N", 0.0, 100.0)
     n: float = param(3.0, "interaction force order n", "", 1.0, 10.0)
 
@@ -91,17 +91,17 @@ class LimitParams:
     v_max: float = param(1.5, "maximum forward speed", "m/s", 0.0, 5.0)
     v_min: float = param(-0.5, "minimum (reverse) speed", "m/s", -5.0, 0.0)
     w_max: float = param(2.0, "maximum |angular speed|", "rad/s", 0.0, 10.0)
-    a_max: float = param(1.5, "maximum |linear acceleration| (limiter on)", "m/s^2", 0.0, 50.0)
-    dw_max: float = param(4.0, "maximum |angular acceleration| (limiter on)", "rad/s^2", 0.0, 100.0)
+    a_max: float = param(2.0, "maximum |linear acceleration| (limiter on)", "m/s^2", 0.0, 50.0)
+    dw_max: float = param(8.0, "maximum |angular acceleration| (limiter on)", "rad/s^2", 0.0, 100.0)
     accel_limit: bool = param(True, "apply the acceleration limits to the command")
 
 
 @dataclasses.dataclass(frozen=True)
 class VSMFollowParams:
-    """Virtual spring-damper following baseline (Yao et al., Robot 2021)."""
+    """Virtual spring model following baseline (Yao et al., Robot 2021)."""
 
-    k_s: float = param(4.0, "spring stiffness per unit virtual mass", "1/s^2", 0.0, 1e3)
-    c_s: float = param(4.0, "damper per unit virtual mass", "1/s", 0.0, 1e3)
+    k_s: float = param(1.5, "virtual spring stiffness", "N/m", 0.0, 1e3)
+    c_s: float = param(1.0, "virtual damper", "N s/m", 1e-3, 1e3)
     k_th: float = param(3.0, "heading gain toward the spring direction", "1/s", 0.0, 100.0)
 
 

@@ -49,10 +49,10 @@ class StraightWalk:
 
 
 class PathWalk:
-    """Constant-speed walk along a dense polyline (arc-length parametrised); stops at
-    the end of the path."""
+    """Walk along a dense polyline (arc-length parametrised) at ``speed``, slowing down
+    at ``decel`` to stand still at the end of the path (a person does not stop dead)."""
 
-    def __init__(self, points: NDArray[np.float64], speed: float) -> None:
+    def __init__(self, points: NDArray[np.float64], speed: float, decel: float = 1.0) -> None:
         seg = np.hypot(np.diff(points[:, 0]), np.diff(points[:, 1]))
         self.s = np.concatenate([[0.0], np.cumsum(seg)])
         self.points = points
@@ -60,15 +60,26 @@ class PathWalk:
         self.heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
         self.curvature = np.gradient(self.heading, self.s)
         self.speed = speed
+        self.decel = decel
         self.length = float(self.s[-1])
-        self.duration = self.length / speed
+        self._t_brake = (self.length - speed * speed / (2.0 * decel)) / speed
+        self.duration = self._t_brake + speed / decel
+
+    def _progress(self, t: float) -> tuple[float, float]:
+        """Arc length and speed at time t."""
+        t = max(t, 0.0)
+        if t <= self._t_brake:
+            return self.speed * t, self.speed
+        tb = min(t - self._t_brake, self.speed / self.decel)
+        v = self.speed - self.decel * tb
+        return self.speed * self._t_brake + self.speed * tb - 0.5 * self.decel * tb * tb, v
 
     def state(self, t: float) -> PersonState:
-        s = min(max(t, 0.0) * self.speed, self.length)
+        s, v = self._progress(t)
+        s = min(s, self.length)
         x = float(np.interp(s, self.s, self.points[:, 0]))
         y = float(np.interp(s, self.s, self.points[:, 1]))
         th = float(np.interp(s, self.s, self.heading))
-        v = self.speed if 0.0 <= t < self.duration else 0.0
         k = float(np.interp(s, self.s, self.curvature))
         return PersonState(x, y, math.atan2(math.sin(th), math.cos(th)), v * math.cos(th), v * math.sin(th), k * v)
 
@@ -107,7 +118,6 @@ class TrackWalk:
         moving = np.flatnonzero(speed > STANDING)
         v0 = np.gradient(self.xy, self.t, axis=0)[moving[0] if len(moving) else 0]
         self._th0 = math.atan2(v0[1], v0[0])
-        self._th_last = self._th0
 
     @classmethod
     def from_file(cls, path: Path, track_id: int, origin: tuple[float, float] | None = None) -> TrackWalk:

@@ -12,12 +12,12 @@ controller:
     robot_radius: 0.3  # m, robot footprint radius
     obstacle_radius: 0.3  # m, radius of point obstacles (PoseArray)
     admittance:
-      m_xy: 1.0  # kg, virtual mass i on x and y (paper 0.01)
-      b_xy: 2.4  # N s/m, virtual damping b on x and y (paper 0.05)
-      k_xy: 1.44  # N/m, virtual stiffness k on x and y (paper 0.20)
-      m_th: 1.0  # kg m^2, virtual inertia i on th (paper 0.01)
-      b_th: 3.0  # N m s/rad, virtual damping b on th (paper 0.05)
-      k_th: 2.25  # N m/rad, virtual stiffness k on th (paper 0.20)
+      m_xy: 1.0  # kg, virtual mass i on x and y (retuned; paper 0.01)
+      b_xy: 2.0  # N s/m, virtual damping b on x and y (retuned; paper 0.05)
+      k_xy: 1.0  # N/m, virtual stiffness k on x and y (retuned; paper 0.20)
+      m_th: 1.0  # kg m^2, virtual inertia i on th (retuned; paper 0.01)
+      b_th: 3.0  # N m s/rad, virtual damping b on th (retuned; paper 0.05)
+      k_th: 2.25  # N m/rad, virtual stiffness k on th (retuned; paper 0.20)
       gamma: 3.0  # N, interaction force gain gamma (force at contact)
       n: 3.0  # interaction force order n
     inner:
@@ -33,12 +33,12 @@ controller:
       v_max: 1.5  # m/s, maximum forward speed
       v_min: -0.5  # m/s, minimum (reverse) speed
       w_max: 2.0  # rad/s, maximum |angular speed|
-      a_max: 1.5  # m/s^2, maximum |linear acceleration| (limiter on)
-      dw_max: 4.0  # rad/s^2, maximum |angular acceleration| (limiter on)
+      a_max: 2.0  # m/s^2, maximum |linear acceleration| (limiter on)
+      dw_max: 8.0  # rad/s^2, maximum |angular acceleration| (limiter on)
       accel_limit: true  # apply the acceleration limits to the command
     vsm_follow:
-      k_s: 4.0  # 1/s^2, spring stiffness per unit virtual mass
-      c_s: 4.0  # 1/s, damper per unit virtual mass
+      k_s: 1.5  # N/m, virtual spring stiffness
+      c_s: 1.0  # N s/m, virtual damper
       k_th: 3.0  # 1/s, heading gain toward the spring direction
     bd:
       k0: 60.0  # rad/s, BD gain k0

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-
 import os
 import sys
 import time
@@ -106,10 +105,10 @@ def table3(cfg: ControllerConfig, accel_limit: bool, workers: int) -> dict[str, 
             jobs.append(("straight", method, (straight_scenario(side, start), c, accel_limit)))
         jobs.append(("figure8", method, (figure8_scenario(), c, accel_limit)))
     results = _pool_map(_run_metrics, [j[2] for j in jobs], workers)
-    runs = []
+    runs: list[dict[str, Any]] = []
     for traj in ("straight", "figure8"):
         for method in METHODS:
-            ms: list[Metrics] = [m for (tr, me, _), m in zip(jobs, results) if tr == traj and me == method]
+            ms: list[Metrics] = [m for (tr, me, _), m in zip(jobs, results, strict=False) if tr == traj and me == method]
             runs.append({
                 "trajectory": traj, "method": method,
                 "e_rms": {k: rms(np.array([m.e_rms[k] for m in ms])) for k in ("rho", "alpha", "beta")},
@@ -122,10 +121,12 @@ def table3(cfg: ControllerConfig, accel_limit: bool, workers: int) -> dict[str, 
                 "peak_accel": {k: float(max(m.peak_accel[k] for m in ms)) for k in ("v", "w")},
                 "n_runs": len(ms),
             })
+
     def entry(method: str) -> list[float]:
         return [r["v_rms"][k] for r in runs if r["method"] == method for k in ("v", "w")]
+
     ours = entry("admittance")
-    reduction = {b: 1.0 - float(np.mean([o / t for o, t in zip(ours, entry(b))])) for b in ("pid", "vsm")}
+    reduction = {b: 1.0 - float(np.mean([o / t for o, t in zip(ours, entry(b), strict=False)])) for b in ("pid", "vsm")}
     return {"rate_hz": cfg.rate_hz, "accel_limit": accel_limit, "runs": runs, "v_rms_reduction": reduction}
 
 
@@ -180,17 +181,17 @@ def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress
         jobs += [(m, "paper", (c, p, True)) for p in paper]
     verdicts = _pool_map(_trial, [j[2] for j in jobs], workers, progress, "table4")
     for m in TABLE4_METHODS:
-        vs = [v for (mm, kind, _), v in zip(jobs, verdicts) if mm == m and kind == "random"]
-        pv = [v for (mm, kind, _), v in zip(jobs, verdicts) if mm == m and kind == "paper"]
+        vs = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "random"]
+        pv = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"]
         out["methods"][m] = {
             "p_fail": p_fail(vs), "collisions": sum(v.collision for v in vs),
             "not_returned": sum((not v.returned) and not v.collision for v in vs),
             "paper_p_fail": PAPER_PFAIL.get(m), "paper_placements_p_fail": p_fail(pv),
         }
-    for i, (orig, snapped) in enumerate(zip(PAPER_PLACEMENTS, paper)):
+    for i, (orig, snapped) in enumerate(zip(PAPER_PLACEMENTS, paper, strict=False)):
         row: dict[str, Any] = {"paper": list(orig), "mapped": [round(snapped[0], 3), round(snapped[1], 3)]}
         for m in TABLE4_METHODS:
-            v = [vv for (mm, kind, _), vv in zip(jobs, verdicts) if mm == m and kind == "paper"][i]
+            v = [vv for (mm, kind, _), vv in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"][i]
             row[m] = "fail" if v.failed else "ok"
         out["paper_placements"].append(row)
     return out

@@ -25,7 +25,6 @@ default, the same for every method) and is deterministic for a given scenario an
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -100,6 +99,13 @@ class Scenario:
         if not isinstance(d, Mapping):
             raise ScenarioError(f"{path}: not a scenario mapping")
         return cls.from_dict(d, Path(path).parent)
+
+    @classmethod
+    def load_named(cls, name: str) -> Scenario:
+        """A shipped scenario by name (``config/scenarios/<name>.yaml``)."""
+        from .params import config_dir
+
+        return cls.load(config_dir() / "scenarios" / f"{name}.yaml")
 
     def person_model(self) -> PersonModel:
         p = self.person

@@ -1,0 +1,147 @@
+"""Behaviour of the control law, its baselines and the limiter (no ROS)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from accompany_ros.accompany import PersonState, Pose, desired_pose, zeta
+from accompany_ros.admittance import stable_step
+from accompany_ros.bench import default_config, straight_scenario, table3
+from accompany_ros.force import force_magnitude, interaction_force
+from accompany_ros.inner_loop import InnerLoop
+from accompany_ros.limits import Limiter
+from accompany_ros.metrics import errors
+from accompany_ros.params import ControllerConfig, InnerLoopParams
+from accompany_ros.scenario import Scenario, run
+
+CORE_MODULES = ["accompany", "admittance", "avoidance", "avoidance.apf", "avoidance.bd", "avoidance.vsm", "base",
+                "bench", "controller", "following.pid", "following.vsm", "force", "geometry", "inner_loop", "limits",
+                "metrics", "params", "person", "scenario", "cli"]
+
+
+def test_core_never_imports_rclpy() -> None:
+    code = "import sys\n" + "".join(f"import accompany_ros.{m}\n" for m in CORE_MODULES) + \
+        "print('rclpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_force_profile() -> None:
+    rho_d, gamma, n = 1.0, 3.0, 3.0
+    assert force_magnitude(0.0, rho_d, gamma, n) == pytest.approx(gamma)
+    assert force_magnitude(rho_d, rho_d, gamma, n) == pytest.approx(0.0, abs=1e-12)
+    assert force_magnitude(1.01, rho_d, gamma, n) == 0.0
+    rhos = np.linspace(0.0, rho_d, 50)
+    f = [force_magnitude(r, rho_d, gamma, n) for r in rhos]
+    assert all(a >= b for a, b in zip(f, f[1:], strict=False)), "force must fall with distance"
+    fx, fy = interaction_force((0.5, 0.0), (0.0, 0.0), rho_d, gamma, n)
+    assert fx > 0.0 and fy == 0.0, "force pushes the robot away from the person"
+    assert interaction_force((0.0, 1.5), (0.0, 0.0), rho_d, gamma, n) == (0.0, 0.0)
+
+
+def test_admittance_update_stable_at_control_rate() -> None:
+    cfg = ControllerConfig()
+    a = cfg.admittance
+    dt = 1.0 / cfg.rate_hz
+    assert dt < stable_step(a.m_xy, a.b_xy, a.k_xy)
+    assert dt < stable_step(a.m_th, a.b_th, a.k_th)
+    # the force adds stiffness inside rho_d: its steepest slope must still be stable
+    h = 1e-4
+    slope = max(abs(force_magnitude(r + h, cfg.rho_d, a.gamma, a.n) - force_magnitude(r, cfg.rho_d, a.gamma, a.n)) / h
+                for r in np.linspace(0.0, cfg.rho_d - h, 200))
+    assert dt < stable_step(a.m_xy, a.b_xy, a.k_xy + slope)
+
+
+def test_heading_compensation_only_inside_psi() -> None:
+    p = InnerLoopParams()
+    loop = InnerLoop(p)
+    ref = Pose(0.0, 0.0, 0.5)
+    near = loop.step(0.01, Pose(-0.1, 0.05, 0.0), ref, (0.0, 0.0, 0.0))
+    loop.reset()
+    far = loop.step(0.01, Pose(-0.5, 0.0, 0.0), ref, (0.0, 0.0, 0.0))
+    loop.reset()
+    side = loop.step(0.01, Pose(0.0, -0.3, 0.0), ref, (0.0, 0.0, 0.0))
+    assert near.sigma_active and not far.sigma_active and not side.sigma_active
+    # inside psi, sigma turns the robot toward the reference heading
+    assert near.w > loop.p.kpw * near.e_y - 1e-9
+    assert InnerLoop(p, heading_compensation=False).step(0.01, Pose(-0.1, 0.05, 0.0), ref, (0, 0, 0)).sigma_active is False
+
+
+def test_inner_loop_signs_converge() -> None:
+    """Target ahead-left: drive forward and turn left (the printed eq 11 would drive away)."""
+    out = InnerLoop(InnerLoopParams(feedforward=False)).step(0.01, Pose(0, 0, 0), Pose(1.0, 0.5, 0.0), (0, 0, 0))
+    assert out.v > 0 and out.w > 0
+
+
+def test_limiter_never_exceeds_limits() -> None:
+    lim_p = ControllerConfig().limits
+    lim = Limiter(lim_p, accel_limit=True)
+    lim.reset()
+    rng = np.random.default_rng(0)
+    prev = (0.0, 0.0)
+    dt = 0.01
+    for _ in range(2000):
+        v, w = lim(float(rng.normal(0, 5)), float(rng.normal(0, 10)), dt)
+        assert lim_p.v_min <= v <= lim_p.v_max and abs(w) <= lim_p.w_max
+        assert abs(v - prev[0]) <= lim_p.a_max * dt + 1e-12 and abs(w - prev[1]) <= lim_p.dw_max * dt + 1e-12
+        prev = (v, w)
+    assert lim(math.nan, 1.0, dt) != (math.nan, 1.0)
+
+
+@pytest.mark.parametrize("method", ["admittance", "pid", "vsm"])
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_converges_from_grid_of_start_poses(method: str, side: str) -> None:
+    cfg = dataclasses.replace(default_config(), method=method, avoidance="none")
+    for x in (-1.0, 0.5, 2.0):
+        for y in (-2.0, 2.0):
+            for th in (-1.5, 0.0, 1.5):
+                log = run(straight_scenario(side, (x, y, th)), cfg, accel_limit=False)
+                e = errors(log.robot, log.person, side, cfg.rho_d)[-200:]
+                assert np.max(np.abs(e[:, 0])) < 0.05, (x, y, th)
+                assert np.max(np.abs(e[:, 1])) < 0.1, (x, y, th)
+                assert np.max(np.abs(e[:, 2])) < 0.15, (x, y, th)
+
+
+def test_table3_criteria() -> None:
+    res = table3(default_config(), accel_limit=False, workers=1)
+    runs = {(r["trajectory"], r["method"]): r for r in res["runs"]}
+    for traj in ("straight", "figure8"):
+        ours = runs[(traj, "admittance")]
+        assert ours["t_uc"] == 0.0 and ours["collisions"] == 0
+        assert ours["e_rms"]["rho"] <= 0.03 and ours["e_rms"]["alpha"] <= 0.08 and ours["e_rms"]["beta"] <= 0.10
+        for base in ("pid", "vsm"):
+            for k in ("v", "w"):
+                assert ours["v_rms"][k] < runs[(traj, base)]["v_rms"][k], (traj, base, k)
+    for traj in ("straight", "figure8"):
+        # the interaction force keeps our robot out of the intimate zone from every start pose;
+        # the baselines have no such term (the paper's point) and are only reported
+        assert runs[(traj, "admittance")]["min_person_distance"] > 0.45
+    assert res["v_rms_reduction"]["pid"] >= 0.6 and res["v_rms_reduction"]["vsm"] >= 0.6
+
+
+def test_commands_within_limits_in_every_table3_run() -> None:
+    cfg = default_config()
+    for method in ("admittance", "pid", "vsm"):
+        c = dataclasses.replace(cfg, method=method)
+        log = run(Scenario.load_named("figure8"), c, accel_limit=True)
+        v, w = log.cmd[:, 0], log.cmd[:, 1]
+        assert np.all((v >= c.limits.v_min - 1e-12) & (v <= c.limits.v_max + 1e-12)) and np.all(np.abs(w) <= c.limits.w_max + 1e-12)
+        dt = np.diff(log.t)
+        assert np.all(np.abs(np.diff(v)) <= c.limits.a_max * dt + 1e-9)
+        assert np.all(np.abs(np.diff(w)) <= c.limits.dw_max * dt + 1e-9)
+
+
+def test_zeta_and_desired_pose() -> None:
+    person = PersonState(1.0, 2.0, math.pi / 2)
+    left = desired_pose(person, "left", 1.0)
+    assert (left.x, left.y) == pytest.approx((0.0, 2.0))
+    rho, alpha, beta = zeta(Pose(left.x, left.y, left.th), person)
+    assert (rho, alpha, beta) == pytest.approx((1.0, math.pi / 2, 0.0))
+    right = desired_pose(person, "right", 1.0)
+    assert (right.x, right.y) == pytest.approx((2.0, 2.0))

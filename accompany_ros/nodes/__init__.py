@@ -1,0 +1,1 @@
+"""ROS 2 adapters around the core library; the only package that imports rclpy."""

@@ -1,0 +1,184 @@
+"""``record``: record topics into a rosbag2 MCAP bag (``ros2 bag`` and Foxglove read it).
+
+Raw subscriptions: messages are written as received, never deserialised. Each topic's
+connection is added on its first message, with the offered QoS of its publishers from
+the graph, so metadata.yaml carries real QoS. The log time is the receive time on the
+node's clock (sim time with ``use_sim_time``).
+
+Crash safety: the MCAP writer keeps the open chunk in memory; a steady-clock timer closes
+and flushes it every ``flush_period`` so a SIGKILL loses at most that much. (A killed bag
+has no summary or metadata.yaml; ``accompany bag repair`` restores them.)
+
+    record [--duration S] [--output DIR] [--topics T ...] --ros-args ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.typesys import Stores, get_typestore
+
+from .common import StartError, declare, message_class, run
+
+#: what the demo and the evaluators need, with their types (so recording can start
+#: before the publishers exist); other topics are typed from the graph
+DEFAULT_TOPICS = {
+    "/human/pose": "geometry_msgs/msg/PoseStamped",
+    "/human/pose_truth": "geometry_msgs/msg/PoseStamped",
+    "/odom": "nav_msgs/msg/Odometry",
+    "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/obstacles": "geometry_msgs/msg/PoseArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+#: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
+BEST_EFFORT_TOPICS = ("/human/pose", "/obstacles")
+DISCOVERY_POLL = 0.1  # s
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="record", description="record topics into an MCAP bag")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (wall)")
+    p.add_argument("--output", "-o", default=None, help="bag folder to create (default bags/rec_<time>)")
+    p.add_argument("--topics", nargs="*", default=None, help="topics to record (default: the demo's)")
+    p.add_argument("--types", nargs="*", default=None, help="topic:type pairs for topics not yet on the graph")
+    p.add_argument("--cmd-vel-stamped", action="store_true", help="/cmd_vel is TwistStamped")
+    p.add_argument("--discovery-timeout", type=float, default=5.0, help="wait for unknown topic types (s)")
+    return p.parse_args(argv)
+
+
+def _qos_from_rclpy(q: QoSProfile) -> Qos:
+    def t(d: Any) -> QosTime:
+        return QosTime(int(d.nanoseconds // 1_000_000_000), int(d.nanoseconds % 1_000_000_000))
+
+    return Qos(QosHistory(int(q.history)), int(q.depth), QosReliability(int(q.reliability)),
+               QosDurability(int(q.durability)), t(q.deadline), t(q.lifespan), QosLiveliness(int(q.liveliness)),
+               t(q.liveliness_lease_duration), bool(q.avoid_ros_namespace_conventions))
+
+
+class RecordNode(Node):
+    def __init__(self, opts: argparse.Namespace) -> None:
+        super().__init__("record")
+        dur = float(declare(self, "duration", 0.0, "stop after this long (0 = until SIGINT) [s]"))
+        out = str(declare(self, "output", "", "bag folder to create"))
+        self.flush_period = float(declare(self, "flush_period", 0.5, "close the MCAP chunk this often [s]"))
+        self.duration = opts.duration if opts.duration is not None else dur
+        types = dict(DEFAULT_TOPICS)
+        if opts.cmd_vel_stamped:
+            types["/cmd_vel"] = "geometry_msgs/msg/TwistStamped"
+        for pair in opts.types or []:
+            topic, sep, msgtype = pair.partition(":")
+            if not sep:
+                raise StartError(f"--types expects topic:type, got {pair!r}")
+            types[topic] = msgtype
+        topics = opts.topics or list(DEFAULT_TOPICS)
+        self.types = {t: types[t] for t in topics if t in types}
+        self._discover([t for t in topics if t not in self.types], opts.discovery_timeout)
+
+        stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
+        self.path = Path(opts.output or out or f"bags/rec_{stamp}")
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+            self.writer.open()
+        except (OSError, WriterError) as err:
+            raise StartError(f"cannot create bag {self.path}: {err}") from err
+        self.connections: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self.dirty = False
+        for topic, msgtype in self.types.items():
+            if msgtype not in self.typestore.fielddefs:
+                raise StartError(f"unknown message type {msgtype!r} for {topic}")
+            self._subscribe(topic, msgtype)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.flush_period, self.flush, clock=steady)
+        self.t_end = None if self.duration <= 0.0 else time.monotonic() + self.duration
+        self.get_logger().info(f"recording {len(self.types)} topics into {self.path}")
+
+    def _discover(self, topics: list[str], timeout: float) -> None:
+        end = time.monotonic() + timeout
+        missing = list(topics)
+        while missing and time.monotonic() < end:
+            graph = dict(self.get_topic_names_and_types())
+            for t in list(missing):
+                if graph.get(t):
+                    self.types[t] = graph[t][0]
+                    missing.remove(t)
+            time.sleep(DISCOVERY_POLL)
+        if missing:
+            raise StartError(f"no publisher (so no type) for {', '.join(missing)}; give --types topic:type")
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        best_effort = topic in BEST_EFFORT_TOPICS
+        qos = QoSProfile(
+            history=QoSHistoryPolicy.KEEP_LAST, depth=100,
+            reliability=QoSReliabilityPolicy.BEST_EFFORT if best_effort else QoSReliabilityPolicy.RELIABLE,
+            durability=QoSDurabilityPolicy.VOLATILE,
+        )
+        self.counts[topic] = 0
+        self.create_subscription(message_class(msgtype), topic, lambda data, t=topic: self._on_msg(t, data), qos,
+                                 raw=True)
+
+    def _connection(self, topic: str) -> Any:
+        conn = self.connections.get(topic)
+        if conn is None:
+            offered = [_qos_from_rclpy(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
+            conn = self.writer.add_connection(topic, self.types[topic], typestore=self.typestore,
+                                              offered_qos_profiles=offered[:1])
+            self.connections[topic] = conn
+        return conn
+
+    def _on_msg(self, topic: str, data: bytes) -> None:
+        try:
+            self.writer.write(self._connection(topic), self.get_clock().now().nanoseconds, data)
+        except OSError as err:  # a full disk is one clear error, not a silent gap
+            raise StartError(f"writing {self.path} failed: {err}") from err
+        self.counts[topic] += 1
+        self.dirty = True
+
+    def flush(self) -> None:
+        if self.t_end is not None and time.monotonic() >= self.t_end:
+            raise KeyboardInterrupt  # --duration reached: stop like on SIGINT
+        storage = self.writer.storage
+        if self.dirty and storage is not None:
+            # rosbags closes a chunk only at 1 MiB; close it now so it reaches the disk
+            close_chunk = getattr(storage, "close_chunk", None)
+            chunk = getattr(storage, "chunk", None)
+            if close_chunk is not None and chunk is not None and chunk.bio.tell():
+                close_chunk()
+            bio = getattr(storage, "bio", None)
+            if bio is not None:
+                bio.flush()
+            self.dirty = False
+
+    def close(self) -> None:
+        self.writer.close()
+        total = sum(self.counts.values())
+        print(f"record: {total} messages in {self.path} "
+              + ", ".join(f"{t} {n}" for t, n in self.counts.items()), file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    opts = _parse(remove_ros_args(argv)[1:])
+
+    def on_exit(node: Node) -> None:
+        if isinstance(node, RecordNode):
+            node.close()
+
+    return run("record", lambda: RecordNode(opts), on_exit=on_exit, args=argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,217 @@
+"""``sim``: stands in for the base and the person-pose source.
+
+Integrates the core base model from ``cmd_vel``, publishes ``/odom``, the person pose as
+AmfiTrack (robot frame) or VICON (world frame) would, the ground-truth person pose and
+the scenario's obstacles. The world itself is :class:`accompany_ros.simworld.SimWorld`.
+
+Time: with ``publish_clock`` the sim owns ``/clock`` and stamps everything with sim time.
+With ``lockstep`` it advances by one step only after the command computed for the
+current step has arrived (or ``lockstep_timeout`` of wall time passed), so a run does
+not depend on CPU speed; ``rate_factor`` caps the speed (1 = real time, 0 = as fast as
+the loop goes). Without ``publish_clock`` it runs in wall time and stamps with it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from geometry_msgs.msg import Pose as PoseMsg
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from ..geometry import quaternion_from_yaw
+from ..params import BaseParams, ParameterError, build, config_dir
+from ..scenario import Scenario
+from ..simworld import PoseSample, SensorParams, SimWorld, WorldParams
+from .common import RELIABLE_QOS, StartError, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+
+#: obstacles are static posts: republish at this rate (Hz)
+OBSTACLE_HZ = 10.0
+#: after discovery, let the reverse matches settle before the first step (s)
+SETTLE = 0.5
+#: a stamped command counts as the one for step t if within this of t (s)
+STAMP_EPS = 1e-6
+
+
+def resolve_scenario(name: str) -> Path:
+    """A scenario path, or the name of a shipped one (``figure8`` -> config/scenarios/figure8.yaml)."""
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return p
+    return config_dir() / "scenarios" / f"{name}.yaml"
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim")
+        scenario = str(declare(self, "scenario", "straight_left", "scenario file or shipped scenario name"))
+        self.sensor_names = declare_specs(self, SensorParams, read_only=True)
+        self.world_names = declare_specs(self, WorldParams, read_only=True)
+        self.base_names = declare_specs(self, BaseParams, "base.", read_only=True)
+        self.lockstep = bool(declare(self, "lockstep", True, "advance only when the command for the step arrived"))
+        self.publish_clock = bool(declare(self, "publish_clock", True, "own /clock and stamp with sim time"))
+        self.rate_factor = float(declare(self, "rate_factor", 1.0, "speed cap relative to real time (0 = none)"))
+        self.lockstep_timeout = float(declare(self, "lockstep_timeout", 1.0, "wall time to wait for a command [s]"))
+        self.wait_for_controller = float(declare(self, "wait_for_controller", 15.0,
+                                                 "wall time to wait for the controller at start [s]"))
+        self.wait_subscribers = int(declare(self, "wait_subscribers", 1, "/clock subscribers to wait for at start"))
+        self.exit_at_end = bool(declare(self, "exit_at_end", True, "exit when the scenario ends"))
+        self.publish_truth = bool(declare(self, "publish_truth", True, "publish the true person pose"))
+        person_topic = declare(self, "person_topic", "/human/pose", "person pose topic")
+        truth_topic = declare(self, "truth_topic", "/human/pose_truth", "true person pose topic")
+        odom_topic = declare(self, "odom_topic", "/odom", "odometry topic")
+        obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres topic")
+        cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
+        self.stamped = bool(declare(self, "cmd_vel_stamped", False, "cmd_vel is TwistStamped"))
+        self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
+        self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
+        self.world_frame = str(declare(self, "world_frame", "world", "VICON frame (coincides with odom)"))
+        if self.rate_factor < 0.0 or self.lockstep_timeout <= 0.0:
+            raise ParameterError("rate_factor must be >= 0 and lockstep_timeout > 0")
+
+        sensor = build(SensorParams, values(self, self.sensor_names))
+        world = build(WorldParams, values(self, self.world_names))
+        self.base_p = build(BaseParams, values(self, self.base_names, "base."))
+        try:
+            sc = Scenario.load(resolve_scenario(scenario))
+        except ValueError as err:
+            raise StartError(str(err)) from err
+        self.world = SimWorld(sc, sensor, world, self.base_p)
+        self.cmd = (0.0, 0.0)
+        self.cmd_count = 0
+        self.cmd_stamp = -1.0
+        self.t_cmd: float | None = None  # sim time the last command arrived
+        self.timeouts = 0
+        self.offset = 0.0 if self.publish_clock else float(self.get_clock().now().nanoseconds) * 1e-9
+
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self.odom_pub = self.create_publisher(Odometry, odom_topic, RELIABLE_QOS)
+        self.person_pub = self.create_publisher(PoseStamped, person_topic, qos_profile_sensor_data)
+        self.truth_pub = self.create_publisher(PoseStamped, truth_topic, RELIABLE_QOS)
+        self.obstacles_pub = self.create_publisher(PoseArray, obstacles_topic, qos_profile_sensor_data)
+        self.cmd_topic = cmd_topic
+        self.create_subscription(TwistStamped if self.stamped else Twist, cmd_topic, self._on_cmd, RELIABLE_QOS)
+        self.get_logger().info(f"sim ready: {sc.name}, {sensor.source}, {self.world.duration:.1f} s, "
+                               f"lockstep {self.lockstep}, rate factor {self.rate_factor}")
+
+    def _on_cmd(self, msg: Twist | TwistStamped) -> None:
+        tw = msg.twist if isinstance(msg, TwistStamped) else msg
+        if isinstance(msg, TwistStamped):
+            self.cmd_stamp = stamp_to_sec(msg.header.stamp) - self.offset
+        self.cmd = (float(tw.linear.x), float(tw.angular.z))
+        self.cmd_count += 1
+        self.t_cmd = self.world.t
+
+    # --- publishing ---------------------------------------------------------------
+    def _stamp(self, msg_stamp: object, t: float) -> None:
+        sec_to_stamp(t + self.offset, msg_stamp)
+
+    def publish_step(self) -> None:
+        w, t = self.world, self.world.t
+        if w.odom_alive():
+            o = Odometry()
+            self._stamp(o.header.stamp, t)
+            o.header.frame_id, o.child_frame_id = self.odom_frame, self.base_frame
+            o.pose.pose = _pose(w.robot.x, w.robot.y, w.robot.th)
+            o.twist.twist.linear.x, o.twist.twist.angular.z = w.base.v, w.base.w
+            self.odom_pub.publish(o)
+        for s in w.sense():
+            self.person_pub.publish(self._person_msg(s))
+        if self.publish_truth:
+            m = PoseStamped()
+            self._stamp(m.header.stamp, t)
+            m.header.frame_id = self.odom_frame
+            m.pose = _pose(w.person.x, w.person.y, w.person.th)
+            self.truth_pub.publish(m)
+        if w.k % max(int(round(w.world.step_hz / OBSTACLE_HZ)), 1) == 0:
+            arr = PoseArray()
+            self._stamp(arr.header.stamp, t)
+            arr.header.frame_id = self.odom_frame
+            arr.poses = [_pose(float(x), float(y), 0.0) for x, y, _ in w.scenario.obstacles]
+            self.obstacles_pub.publish(arr)
+        if self.publish_clock:
+            c = ClockMsg()
+            sec_to_stamp(t, c.clock)
+            self.clock_pub.publish(c)
+
+    def _person_msg(self, s: PoseSample) -> PoseStamped:
+        m = PoseStamped()
+        self._stamp(m.header.stamp, s.stamp)
+        m.header.frame_id = self.base_frame if s.in_robot_frame else self.world_frame
+        m.pose = _pose(s.x, s.y, s.yaw)
+        return m
+
+    def advance(self) -> None:
+        v, w = self.cmd
+        timeout = self.base_p.cmd_timeout
+        if timeout > 0.0 and (self.t_cmd is None or self.world.t - self.t_cmd > timeout):
+            v, w = 0.0, 0.0  # stale command stream: brake, as a real base does
+        self.world.step(v, w)
+
+    def got_command(self, count_before: int) -> bool:
+        if self.stamped:
+            return self.cmd_stamp >= self.world.t - STAMP_EPS
+        return self.cmd_count > count_before
+
+    def wait_ready(self, executor: SingleThreadedExecutor) -> None:
+        """Wait until the controller (and the other /clock listeners) are on the graph."""
+        if not self.lockstep:
+            return
+        end = time.monotonic() + self.wait_for_controller
+        while time.monotonic() < end:
+            if (self.count_publishers(self.cmd_topic) >= 1
+                    and (not self.publish_clock or self.count_subscribers("/clock") >= self.wait_subscribers)):
+                settle = time.monotonic() + SETTLE
+                while time.monotonic() < settle:
+                    executor.spin_once(timeout_sec=0.05)
+                return
+            executor.spin_once(timeout_sec=0.05)
+        self.get_logger().warning("no controller on the graph: running open loop")
+
+
+def _pose(x: float, y: float, yaw: float) -> PoseMsg:
+    p = PoseMsg()
+    p.position.x, p.position.y = x, y
+    qx, qy, qz, qw = quaternion_from_yaw(yaw)
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = qx, qy, qz, qw
+    return p
+
+
+def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
+    assert isinstance(node, SimNode)
+    node.wait_ready(executor)
+    wall0 = time.monotonic()
+    while True:
+        before = node.cmd_count
+        node.publish_step()
+        if node.lockstep and node.world.k > 0:
+            # the controller's timer fires when /clock reaches t; wait for its command
+            end = time.monotonic() + node.lockstep_timeout
+            while not node.got_command(before) and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.005)
+            if not node.got_command(before):
+                node.timeouts += 1
+        executor.spin_once(timeout_sec=0.0)
+        if node.rate_factor > 0.0:
+            target = wall0 + node.world.t / node.rate_factor
+            while (left := target - time.monotonic()) > 0.0:
+                executor.spin_once(timeout_sec=left)
+        if node.world.finished and node.exit_at_end:
+            break
+        node.advance()
+    wall = time.monotonic() - wall0
+    node.get_logger().info(f"sim done: {node.world.t:.2f} s sim in {wall:.2f} s wall "
+                           f"(RTF {node.world.t / max(wall, 1e-9):.1f}), lockstep timeouts {node.timeouts}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run("sim", SimNode, loop=_loop, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,169 @@
+"""Bulk decoding of the few fields the metrics use, straight from CDR bytes.
+
+rosbags' generic deserializer builds a Python object per message (about 135k msgs/s);
+the metrics need a stamp, a frame and three or four doubles. A batch of raw messages
+of one type is grouped by byte length (and by the length of its strings), turned into
+one (n, length) uint8 matrix and the fields are read as numpy views at fixed offsets.
+
+CDR layout (ROS 2, XCDR1 little endian): a 4-byte encapsulation header (00 01 00 00),
+then the data, every primitive aligned to its size relative to the start of the data
+(byte 4 of the buffer). A std_msgs/Header is sec int32, nanosec uint32, frame_id as
+uint32 length (with the NUL) and the characters; the next double starts at the next
+multiple of 8. A batch the fast path cannot read (big endian, inconsistent lengths)
+returns None and the caller deserializes it generically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+ENCAPSULATION = 4  # bytes of CDR header before the data
+CDR_LE = 1  # second header byte of little-endian plain CDR
+
+# Message types the fast path knows, by role.
+POSE_TYPES = {
+    "geometry_msgs/msg/PoseStamped": "pose_stamped",
+    "geometry_msgs/msg/PoseWithCovarianceStamped": "pose_stamped",  # the pose comes first
+    "nav_msgs/msg/Odometry": "odometry",
+}
+TWIST_TYPES = {
+    "geometry_msgs/msg/Twist": "twist",
+    "geometry_msgs/msg/TwistStamped": "twist_stamped",
+}
+OBSTACLE_TYPES = {"geometry_msgs/msg/PoseArray": "pose_array"}
+
+Array = NDArray[np.float64]
+
+
+@dataclasses.dataclass
+class Batch:
+    """Decoded fields of n messages, in input order."""
+
+    stamp_ns: NDArray[np.int64] | None  # header stamp, None for unstamped types
+    frame: list[str]  # frame_id per distinct value ...
+    frame_idx: NDArray[np.int32]  # ... and the index into ``frame`` per message
+    values: Array  # (n, 3) x, y, yaw for poses; (n, 2) v, w for twists
+    child: str | None = None  # Odometry child_frame_id (of the first message)
+
+
+def _align(off: int, n: int) -> int:
+    return (off + n - 1) // n * n
+
+
+def _f8(mat: NDArray[np.uint8], off: int, count: int) -> Array:
+    """``count`` little-endian doubles per row starting at data offset ``off``."""
+    a = ENCAPSULATION + off
+    return np.ascontiguousarray(mat[:, a: a + 8 * count]).view("<f8").astype(np.float64)
+
+
+def _u4(mat: NDArray[np.uint8], off: int) -> NDArray[np.uint32]:
+    a = ENCAPSULATION + off
+    return np.ascontiguousarray(mat[:, a: a + 4]).view("<u4")[:, 0]
+
+
+def yaw_of(q: Array) -> Array:
+    """Yaw of (n, 4) quaternions (x, y, z, w)."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _pose_values(mat: NDArray[np.uint8], off: int) -> Array:
+    p = _f8(mat, off, 7)
+    return np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
+
+
+Decoded = tuple[NDArray[np.int64] | None, list[tuple[str, NDArray[np.intp]]], Array, str | None]
+
+
+def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
+    """Decode rows of equal length; returns (stamps, [(frame, rows)], values, child) or None."""
+    n, length = mat.shape
+    if kind == "twist":
+        if length < ENCAPSULATION + 48:
+            return None
+        tw = _f8(mat, 0, 6)
+        return None, [("", np.arange(n))], np.column_stack([tw[:, 0], tw[:, 5]]), None
+    if length < ENCAPSULATION + 12:
+        return None
+    stamps = np.ascontiguousarray(mat[:, 4:8]).view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + _u4(mat, 4)
+    flen = _u4(mat, 8)
+    values = np.empty((n, 3 if kind != "twist_stamped" else 2))
+    frames: list[tuple[str, NDArray[np.intp]]] = []
+    child: str | None = None
+    for fl in np.unique(flen):
+        rows = np.flatnonzero(flen == fl)
+        sub = mat[rows]
+        end = 12 + int(fl)
+        if end > length - ENCAPSULATION:
+            return None
+        # frame ids of equal length may still differ: split on the bytes themselves
+        names, inv = np.unique(sub[:, ENCAPSULATION + 12: ENCAPSULATION + end], axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        for k, raw in enumerate(names):
+            frames.append((bytes(raw).rstrip(b"\0").decode("utf-8", "replace"), rows[inv == k]))
+        if kind == "pose_stamped":
+            off = _align(end, 8)
+            if off + 56 > length - ENCAPSULATION:
+                return None
+            values[rows] = _pose_values(sub, off)
+        elif kind == "twist_stamped":
+            off = _align(end, 8)
+            if off + 48 > length - ENCAPSULATION:
+                return None
+            tw = _f8(sub, off, 6)
+            values[rows] = np.column_stack([tw[:, 0], tw[:, 5]])
+        elif kind == "odometry":
+            c = _align(end, 4)
+            clen = _u4(sub, c)
+            for cl in np.unique(clen):
+                crow = np.flatnonzero(clen == cl)
+                off = _align(c + 4 + int(cl), 8)
+                if child is None:
+                    a = ENCAPSULATION + c + 4
+                    child = bytes(sub[crow[0], a: a + int(cl)]).rstrip(b"\0").decode("utf-8", "replace")
+                if off + 56 > length - ENCAPSULATION:
+                    return None
+                values[rows[crow]] = _pose_values(sub[crow], off)
+        else:
+            return None
+    return stamps, frames, values, child
+
+
+def decode(kind: str, raws: list[bytes]) -> Batch | None:
+    """Decode a batch of raw CDR messages of one kind, or None if the fast path cannot."""
+    n = len(raws)
+    if n == 0:
+        return None
+    lens = np.fromiter(map(len, raws), dtype=np.int64, count=n)
+    if lens.min() < ENCAPSULATION:
+        return None
+    groups: list[tuple[NDArray[np.intp], NDArray[np.uint8]]] = []
+    if np.all(lens == lens[0]):  # the usual case: one frame id, fixed-size message
+        groups.append((np.arange(n), np.frombuffer(b"".join(raws), np.uint8).reshape(n, -1)))
+    else:
+        for L in np.unique(lens):
+            idx = np.flatnonzero(lens == L)
+            groups.append((idx, np.frombuffer(b"".join([raws[i] for i in idx]), np.uint8).reshape(len(idx), -1)))
+    stamped = kind != "twist"
+    stamp_ns = np.zeros(n, np.int64) if stamped else None
+    values = np.empty((n, 2 if kind.startswith("twist") else 3))
+    frame_idx = np.zeros(n, np.int32)
+    frame_names: dict[str, int] = {}
+    child: str | None = None
+    for idx, mat in groups:
+        if np.any(mat[:, 1] != CDR_LE) or np.any(mat[:, 0] != 0):
+            return None
+        out = _decode_matrix(kind, mat)
+        if out is None:
+            return None
+        st, frames, vals, ch = out
+        child = child or ch
+        if stamp_ns is not None and st is not None:
+            stamp_ns[idx] = st
+        values[idx] = vals
+        for name, rows in frames:
+            frame_idx[idx[rows]] = frame_names.setdefault(name, len(frame_names))
+    return Batch(stamp_ns, list(frame_names), frame_idx, values, child)

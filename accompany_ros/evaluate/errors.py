@@ -1,0 +1,11 @@
+"""Error classes of the offline evaluator."""
+
+from __future__ import annotations
+
+
+class EvalError(ValueError):
+    """Bad input data (a bag that cannot be evaluated): one line, exit code 1."""
+
+
+class EvalArgumentError(EvalError):
+    """Bad command-line arguments or options: one line, exit code 2."""

@@ -1,0 +1,383 @@
+"""One bag -> aligned arrays -> the core metrics; several bags -> aggregate and P_fail.
+
+Alignment: the evaluation timeline is the command stream's own samples (one per control
+step, so V_RMS is the per-step difference the paper defines) inside the interval where
+person and robot poses both exist; person and robot poses are interpolated linearly onto
+it (angles unwrapped first). Without a command stream there is no V_RMS, so the bag is
+refused unless ``commands_only`` asked for the command stream alone.
+
+Time: header stamps where the message type has them (and they are set), else the log
+time. If the poses are stamped and the command is a plain Twist, the command's log times
+are moved onto the header clock by the median (log - header) offset of the robot stream,
+which keeps a bag recorded with sim time consistent.
+
+Obstacles (PoseArray centres, one radius for all) are treated as a static set: the
+distinct centres seen during the bag, merged on an OBSTACLE_MERGE grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import metrics as core
+from ..geometry import wrap_array
+from ..params import ControllerConfig, LimitParams
+from .errors import EvalError
+from .heading import walking_direction
+from .reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
+from .source import Source
+
+Array = NDArray[np.float64]
+
+WORLD_FRAMES = ("odom", "map", "world", "vicon")
+ROBOT_FRAMES = ("base_link", "base_footprint")
+OBSTACLE_MERGE = 0.05  # m, centres closer than this on a grid count as one obstacle
+MANY_OBSTACLES = 200  # more distinct centres than this: they probably move
+GAP_NOTE = 0.5  # s, a longer gap between samples is mentioned
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalOptions:
+    person_topic: str = "/human/pose"
+    robot_topic: str = "/odom"
+    cmd_topic: str = "/cmd_vel"
+    obstacle_topic: str | None = None  # None: /obstacles if the bag has it
+    side: str = "auto"  # left | right | auto
+    rho_d: float = ControllerConfig.rho_d
+    robot_radius: float = ControllerConfig.robot_radius
+    obstacle_radius: float = ControllerConfig.obstacle_radius
+    obstacles: tuple[tuple[float, float, float], ...] = ()  # extra (x, y, r) in odom
+    person_frame: str = "auto"  # auto | world | robot
+    person_heading: str = "motion"  # motion (estimated) | pose (the message's orientation)
+    commands_only: bool = False
+    start_at_rest: bool = False  # the command before the first sample was (0, 0)
+    time: str = "auto"  # auto | header | log
+
+
+DEFAULT_OBSTACLE_TOPIC = "/obstacles"
+
+
+@dataclasses.dataclass
+class Series:
+    """The aligned arrays behind one bag's metrics (for plots)."""
+
+    t: Array
+    robot: Array
+    person: Array
+    cmd: Array
+    obstacles: Array
+    side: str
+    rho_d: float
+
+
+@dataclasses.dataclass
+class BagResult:
+    path: str
+    storage: str = "?"
+    time_source: str = "log"
+    time_sources: dict[str, str] = dataclasses.field(default_factory=dict)
+    topics: dict[str, str] = dataclasses.field(default_factory=dict)
+    side: str | None = None
+    samples: int = 0
+    commands_only: bool = False
+    metrics: dict[str, Any] | None = None
+    verdict: core.TrialVerdict | None = None
+    problems: list[str] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+    series: Series | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.metrics is not None and not self.problems
+
+
+def evaluate_bag(path: Path, opts: EvalOptions) -> BagResult:
+    """Evaluate one bag; bad data becomes ``problems`` (and no metrics if nothing was usable)."""
+    res = BagResult(str(path), commands_only=opts.commands_only)
+    try:
+        with Source(path) as src:
+            res.storage = src.storage
+            res.notes += src.notes
+            roles = _roles(src, opts)
+            res.topics = dict(roles)
+            data = read_streams(src, roles)
+        if data.damage:
+            res.problems.append(f"{data.damage}; evaluated the {data.messages} messages read before it")
+        _evaluate(res, data, opts)
+    except EvalError as err:
+        res.problems.append(str(err))
+        res.metrics = None
+    return res
+
+
+def _roles(src: Source, opts: EvalOptions) -> dict[str, str]:
+    """Role -> topic, with clear errors for empty bags, missing topics and wrong types."""
+    listing = ", ".join(f"{t} [{m}]" for t, (m, _) in sorted(src.topics.items())) or "none"
+    kind = " (a ROS 1 bag)" if src.storage == "ros1" else ""
+    if not src.topics or sum(n for _, n in src.topics.values()) == 0 and not src.damage:
+        raise EvalError(f"the bag is empty{kind}: no messages")
+    if opts.commands_only:
+        wanted = {"cmd": opts.cmd_topic}
+    else:
+        wanted = {"person": opts.person_topic, "robot": opts.robot_topic, "cmd": opts.cmd_topic}
+        missing = [r for r in ("person", "robot") if wanted[r] not in src.topics]
+        if missing:
+            what = " or ".join(f"{r} pose" for r in missing)
+            names = " and ".join(wanted[r] for r in missing)
+            hint = "/".join(f"--{r}-topic" for r in missing)
+            also = "" if opts.cmd_topic in src.topics else ", or evaluate a command stream alone with --cmd-topic TOPIC --commands-only"
+            raise EvalError(f"no {what}{kind}: {names} not in the bag (it has {listing}); choose with {hint}{also}")
+    if wanted["cmd"] not in src.topics:
+        raise EvalError(f"no command stream{kind}: {wanted['cmd']} not in the bag (it has {listing}); choose with --cmd-topic")
+    obstacle_topic = opts.obstacle_topic
+    if obstacle_topic is None and DEFAULT_OBSTACLE_TOPIC in src.topics and not opts.commands_only:
+        obstacle_topic = DEFAULT_OBSTACLE_TOPIC
+    if obstacle_topic is not None and not opts.commands_only:
+        if obstacle_topic not in src.topics:
+            raise EvalError(f"obstacle topic {obstacle_topic} not in the bag (it has {listing})")
+        wanted["obstacles"] = obstacle_topic
+    for role, topic in wanted.items():
+        check_role(src, role, topic)
+        msgtype = src.topics[topic][0]
+        if not src.cdr and not src.register_type(msgtype):
+            raise EvalError(f"message type {msgtype} of {topic} is unknown (no definition in the bag)")
+        if src.topics[topic][1] == 0 and not src.damage:
+            raise EvalError(f"no {role} data: topic {topic} has no messages")
+    return wanted
+
+
+# -- cleaning and time ---------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class _Clean:
+    t: Array  # s, relative to the bag's t0
+    values: Array
+    frame_idx: NDArray[np.int32]
+    source: str
+
+
+def _times(s: Stream, mode: str, notes: list[str]) -> tuple[NDArray[np.int64], str]:
+    if mode == "log" or s.stamp_ns is None:
+        return s.log_ns, "log"
+    if np.any(s.stamp_ns <= 0):
+        if mode == "header":
+            raise EvalError(f"{s.topic}: header stamps are not set (zero); use --time log")
+        notes.append(f"{s.topic}: header stamps not set, used log time")
+        return s.log_ns, "log"
+    return s.stamp_ns, "header"
+
+
+def _clean(s: Stream, t_ns: NDArray[np.int64], t0: int, source: str, role: str, res: BagResult) -> _Clean:
+    """Drop non-finite samples and samples that go back in time; each is reported."""
+    t = (t_ns - t0).astype(np.float64) * 1e-9
+    vals, idx = s.values, s.frame_idx
+    n = len(t)
+    finite = np.all(np.isfinite(vals), axis=1)
+    if not np.all(finite):
+        bad = int(np.sum(~finite))
+        res.problems.append(f"{role} {s.topic}: {bad} of {n} samples have NaN or infinite values; dropped them")
+        t, vals, idx = t[finite], vals[finite], idx[finite]
+    if len(t) > 1:
+        prev = np.concatenate([[-np.inf], np.maximum.accumulate(t)[:-1]])
+        back = t < prev
+        if np.any(back):
+            k = int(np.flatnonzero(back)[0])
+            step = float(prev[k] - t[k])
+            res.problems.append(
+                f"{role} {s.topic}: time goes backwards ({source} time) by {step:.3f} s at t = {prev[k]:.2f} s; "
+                f"dropped {int(np.sum(back))} of {len(t)} samples that were earlier than ones before them")
+        keep = t > prev  # also drops exact duplicates, which interpolation cannot use
+        t, vals, idx = t[keep], vals[keep], idx[keep]
+    return _Clean(t, vals, idx, source)
+
+
+def _interp_pose(tq: Array, c: _Clean) -> Array:
+    th = np.unwrap(c.values[:, 2])
+    return np.column_stack([np.interp(tq, c.t, c.values[:, 0]), np.interp(tq, c.t, c.values[:, 1]),
+                            wrap_array(np.interp(tq, c.t, th))])
+
+
+def _gap_notes(c: _Clean, topic: str, notes: list[str]) -> None:
+    if len(c.t) > 1:
+        d = np.diff(c.t)
+        k = int(np.argmax(d))
+        if d[k] > GAP_NOTE:
+            notes.append(f"{topic}: longest gap {d[k]:.2f} s at t = {c.t[k]:.2f} s (interpolated across)")
+
+
+# -- evaluation ----------------------------------------------------------------------------
+
+
+def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
+    st = data.streams
+    for role, s in st.items():
+        if len(s) == 0:
+            raise EvalError(f"no {role} data readable on {s.topic}")
+        if s.generic and s.generic < len(s):
+            res.notes.append(f"{s.topic}: {s.generic} messages deserialized generically")
+    times = {role: _times(s, opts.time, res.notes) for role, s in st.items()}
+    if "cmd" in times and times["cmd"][1] == "log" and "robot" in times and times["robot"][1] == "header":
+        rob = st["robot"]
+        offset = int(np.median(rob.log_ns - times["robot"][0]))
+        times["cmd"] = (st["cmd"].log_ns - offset, "log")
+        res.notes.append(f"{st['cmd'].topic} has no header: its log time was shifted onto the header clock "
+                         f"by {offset * 1e-9:.3f} s")
+    t0 = min(int(t[0]) for t, _ in times.values())
+    clean = {role: _clean(st[role], t, t0, src, role, res) for role, (t, src) in times.items()}
+    res.time_sources = {role: c.source for role, c in clean.items()}
+    pose_roles: list[str] = [r for r in ("person", "robot") if r in clean]
+    main = pose_roles or ["cmd"]
+    res.time_source = "header" if all(clean[r].source == "header" for r in main) else "log"
+    cmd = clean["cmd"]
+    if len(cmd.t) < 2:
+        raise EvalError(f"command stream {st['cmd'].topic}: fewer than two usable samples")
+    if opts.commands_only:
+        res.samples = len(cmd.t)
+        res.metrics = core.command_metrics(cmd.t, cmd.values)
+        return
+    person, robot = clean["person"], clean["robot"]
+    for role, c in (("person", person), ("robot", robot)):
+        if len(c.t) < 2:
+            raise EvalError(f"no {role} data: fewer than two usable samples on {st[role].topic}")
+        _gap_notes(c, st[role].topic, res.notes)
+    person = _place_person(person, robot, st["person"], st["robot"], opts, res)
+    lo, hi = max(person.t[0], robot.t[0]), min(person.t[-1], robot.t[-1])
+    sel = (cmd.t >= lo) & (cmd.t <= hi)
+    if np.sum(sel) < 2:
+        raise EvalError("person, robot and command streams do not overlap in time")
+    t = cmd.t[sel]
+    if opts.person_heading == "pose":
+        p = _interp_pose(t, person)
+    else:
+        heading, _ = walking_direction(person.t, person.values[:, :2], fallback=person.values[:, 2])
+        if np.all(heading == person.values[:, 2]):
+            res.notes.append("the person never walked faster than 0.2 m/s: used the pose orientation as heading")
+        p = _interp_pose(t, _Clean(person.t, np.column_stack([person.values[:, :2], heading]), person.frame_idx,
+                                   person.source))
+    r = _interp_pose(t, robot)
+    u = cmd.values[sel]
+    side = opts.side if opts.side != "auto" else infer_side(r, p)
+    obstacles = _obstacles(data.obstacles, robot, t0, opts, res)
+    res.side = side
+    res.samples = len(t)
+    m = core.compute(t, r, p, u, side, opts.rho_d, obstacles if len(obstacles) else None, opts.robot_radius,
+                     u_prev=(0.0, 0.0) if opts.start_at_rest else None)
+    res.metrics = m.to_dict()
+    if len(obstacles):
+        res.verdict = core.trial_verdict(t, r, p, side, opts.rho_d, obstacles, opts.robot_radius)
+    res.series = Series(t - t[0], r, p, u, obstacles, side, opts.rho_d)
+
+
+def infer_side(robot: Array, person: Array) -> str:
+    """The side the robot spent most of the time on, relative to the walking direction."""
+    d = robot[:, :2] - person[:, :2]
+    alpha = np.arctan2(d[:, 1], d[:, 0]) - person[:, 2]
+    return "left" if float(np.mean(np.sin(alpha))) >= 0.0 else "right"
+
+
+def _frame_kind(name: str, robot: Stream, opts: EvalOptions) -> str:
+    if opts.person_frame != "auto":
+        return opts.person_frame
+    world = robot.frames[0] if robot.frames and robot.frames[0] else "odom"
+    if name == world or name.lstrip("/") in WORLD_FRAMES:
+        return "world"
+    if name == robot.child or name.lstrip("/") in ROBOT_FRAMES:
+        return "robot"
+    raise EvalError(f"person pose frame {name!r} is neither the robot's world frame {world!r} nor its body frame "
+                    f"{robot.child or 'base_link'!r}; say which with --person-frame world|robot")
+
+
+def _place_person(person: _Clean, robot: _Clean, ps: Stream, rs: Stream, opts: EvalOptions, res: BagResult) -> _Clean:
+    """Person poses in the odom frame: robot-frame samples are moved with the robot pose at their stamp."""
+    kinds = np.array([_frame_kind(f, rs, opts) for f in ps.frames] or ["world"])
+    in_robot = kinds[person.frame_idx] == "robot"
+    if not np.any(in_robot):
+        return person
+    keep = ~in_robot | ((person.t >= robot.t[0]) & (person.t <= robot.t[-1]))
+    if not np.all(keep):
+        res.notes.append(f"{int(np.sum(~keep))} robot-frame person samples outside the robot pose's time span dropped")
+    t, v, idx = person.t[keep], person.values[keep].copy(), person.frame_idx[keep]
+    rb = in_robot[keep]
+    rp = _interp_pose(t[rb], robot)
+    c, s = np.cos(rp[:, 2]), np.sin(rp[:, 2])
+    bx, by = v[rb, 0], v[rb, 1]
+    v[rb, 0] = rp[:, 0] + c * bx - s * by
+    v[rb, 1] = rp[:, 1] + s * bx + c * by
+    v[rb, 2] = wrap_array(rp[:, 2] + v[rb, 2])
+    res.notes.append(f"person pose in the robot frame ({int(np.sum(rb))} samples) placed in the odom frame "
+                     "with the interpolated robot pose")
+    return _Clean(t, v, idx, person.source)
+
+
+def _obstacles(obs: ObstacleStream | None, robot: _Clean, t0: int, opts: EvalOptions, res: BagResult) -> Array:
+    parts = [np.asarray(opts.obstacles, float).reshape(-1, 3)]
+    if obs is not None and obs.centres:
+        pts = []
+        for k, xy in enumerate(obs.centres):
+            if not len(xy):
+                continue
+            frame = obs.frames[k].lstrip("/")
+            if frame in ROBOT_FRAMES:
+                stamp = obs.stamp_ns[k] if obs.stamp_ns[k] > 0 else obs.log_ns[k]
+                rp = _interp_pose(np.array([(stamp - t0) * 1e-9]), robot)[0]
+                c, s = math.cos(rp[2]), math.sin(rp[2])
+                xy = np.column_stack([rp[0] + c * xy[:, 0] - s * xy[:, 1], rp[1] + s * xy[:, 0] + c * xy[:, 1]])
+            pts.append(xy[np.all(np.isfinite(xy), axis=1)])
+        if pts:
+            allp = np.concatenate(pts)
+            cells = np.unique(np.round(allp / OBSTACLE_MERGE), axis=0) * OBSTACLE_MERGE
+            if len(cells) > MANY_OBSTACLES:
+                res.notes.append(f"{obs.topic}: {len(cells)} distinct obstacle centres (moving obstacles?); "
+                                 "all are kept as static, so clearances are conservative")
+            parts.append(np.column_stack([cells, np.full(len(cells), opts.obstacle_radius)]))
+    return np.concatenate(parts)
+
+
+# -- several bags --------------------------------------------------------------------------
+
+
+def flat_metrics(m: dict[str, Any], prefix: str = "") -> dict[str, float]:
+    """Nested metric dict -> {'e_rms.rho': .., ...} of numbers (bools as 0/1)."""
+    out: dict[str, float] = {}
+    for k, v in m.items():
+        if isinstance(v, dict):
+            out.update(flat_metrics(v, f"{prefix}{k}."))
+        elif isinstance(v, (bool, int, float)):
+            out[prefix + k] = float(v)
+    return out
+
+
+def aggregate(results: list[BagResult]) -> dict[str, Any]:
+    """Mean and std (sample std, ddof 1) of each metric over the evaluated bags, and P_fail."""
+    rows = [flat_metrics(r.metrics) for r in results if r.metrics is not None]
+    keys = list(rows[0]) if rows else []
+    mean: dict[str, float] = {}
+    std: dict[str, float] = {}
+    for k in keys:
+        x = np.array([row.get(k, math.nan) for row in rows], float)
+        x = x[np.isfinite(x)]
+        mean[k] = float(np.mean(x)) if len(x) else math.nan
+        std[k] = float(np.std(x, ddof=1)) if len(x) > 1 else (0.0 if len(x) else math.nan)
+    trials = [(r.path, r.verdict) for r in results if r.verdict is not None]
+    return {
+        "n_bags": len(results),
+        "n_evaluated": len(rows),
+        "mean": mean,
+        "std": std,
+        "p_fail": core.p_fail([v for _, v in trials]),
+        "trials": [{"path": p, **dataclasses.asdict(v)} for p, v in trials],
+    }
+
+
+def evaluate_many(paths: list[Path], opts: EvalOptions) -> list[BagResult]:
+    return [evaluate_bag(p, opts) for p in paths]
+
+
+LIMITS = LimitParams()  # the plots draw the shipped command limits

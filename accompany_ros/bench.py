@@ -13,7 +13,9 @@ figure unit-free (v and w have different units).
 Table 4: one obstacle per trial on the robot's expected (LEFT) path of the figure-8,
 at a seeded random time in [PLACE_FROM, end - PLACE_MARGIN] s and a lateral offset
 within +-PLACE_JITTER m; placements that would stand on the person's own path (closer
-than r + PERSON_RADIUS to it) are redrawn, since a person does not walk through a post.
+than r + PERSON_RADIUS to it) are redrawn, since a person does not walk through a post, and
+so are those within START_CLEARANCE of the robot's start pose (the trial would begin in
+contact).
 The paper's ten placements are snapped to the nearest point of our expected path.
 """
 
@@ -57,6 +59,7 @@ PLACE_FROM = 8.0  # s, after the robot has converged
 PLACE_MARGIN = 8.0  # s, leave time to return before the walk ends
 PLACE_JITTER = 0.15  # m
 PERSON_RADIUS = 0.3  # m
+START_CLEARANCE = 1.5  # m, obstacle centre to the robot's start position
 
 
 def default_config() -> ControllerConfig:
@@ -152,6 +155,8 @@ def random_placements(cfg: ControllerConfig, n: int, seed: int) -> list[tuple[fl
         normal = np.array([-tangent[1], tangent[0]]) / max(float(np.hypot(*tangent)), 1e-9)
         c = xd[i] + normal * rng.uniform(-PLACE_JITTER, PLACE_JITTER)
         if np.min(np.hypot(*(person - c).T)) < OBSTACLE_RADIUS + PERSON_RADIUS:
+            continue
+        if float(np.hypot(*(xd[0] - c))) < START_CLEARANCE:
             continue
         out.append((float(c[0]), float(c[1])))
     return out

@@ -88,7 +88,7 @@ class InnerLoopParams:
 class LimitParams:
     """Command limits for a 40 kg indoor base. NaN switches an acceleration limit off."""
 
-    v_max: float = param(1.5, "maximum forward speed", "m/s", 0.0, 5.0)
+    v_max: float = param(2.0, "maximum forward speed", "m/s", 0.0, 5.0)
     v_min: float = param(-0.5, "minimum (reverse) speed", "m/s", -5.0, 0.0)
     w_max: float = param(2.0, "maximum |angular speed|", "rad/s", 0.0, 10.0)
     a_max: float = param(2.0, "maximum |linear acceleration| (limiter on)", "m/s^2", 0.0, 50.0)
@@ -112,7 +112,7 @@ class BDParams:
     k0: float = param(60.0, "BD gain k0", "rad/s", 0.0, 1e3)
     c1: float = param(0.42, "BD bearing decay c1", "1/rad", 0.0, 100.0)
     c2: float = param(0.1, "BD distance decay c2", "1/m", 0.0, 100.0)
-    d_s: float = param(0.6, "influence distance, edge to edge", "m", 0.0, 10.0)
+    d_s: float = param(1.5, "influence distance, edge to edge (retuned; paper 0.6)", "m", 0.0, 10.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,7 +173,7 @@ class BaseParams:
     half_track: float = param(0.25, "half track d (axle centre to wheel)", "m", 0.01, 2.0)
     mass: float = param(40.0, "mass m", "kg", 0.1, 1000.0)
     inertia: float = param(0.08, "yaw inertia J (Table 1; looks small, kept as given)", "kg m^2", 1e-4, 1e3)
-    wheel_speed_max: float = param(25.0, "wheel speed saturation", "rad/s", 0.1, 1000.0)
+    wheel_speed_max: float = param(30.0, "wheel speed saturation", "rad/s", 0.1, 1000.0)
     lag_tau: float = param(0.1, "first-order velocity lag of the base", "s", 0.0, 5.0)
     a_max: float = param(2.0, "linear acceleration the motors can give", "m/s^2", 0.01, 100.0)
     dw_max: float = param(6.0, "angular acceleration the motors can give", "rad/s^2", 0.01, 1000.0)

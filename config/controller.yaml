@@ -30,7 +30,7 @@ controller:
       deriv_tau: 0.05  # s, time constant of the derivative low-pass
       feedforward: true  # add the reference's own velocity to the PD output
     limits:
-      v_max: 1.5  # m/s, maximum forward speed
+      v_max: 2.0  # m/s, maximum forward speed
       v_min: -0.5  # m/s, minimum (reverse) speed
       w_max: 2.0  # rad/s, maximum |angular speed|
       a_max: 2.0  # m/s^2, maximum |linear acceleration| (limiter on)
@@ -44,7 +44,7 @@ controller:
       k0: 60.0  # rad/s, BD gain k0
       c1: 0.42  # 1/rad, BD bearing decay c1
       c2: 0.1  # 1/m, BD distance decay c2
-      d_s: 0.6  # m, influence distance, edge to edge
+      d_s: 1.5  # m, influence distance, edge to edge (retuned; paper 0.6)
     apf:
       eta: 0.4  # m^3/s, repulsive gain eta
       d0: 0.6  # m, influence distance d0, edge to edge

@@ -1,13 +1,21 @@
 """Behavioural-dynamics avoidance (eq 14-16; Fajen and Warren's steering dynamics as
-used by Liao et al.). For each obstacle with clearance d <= d_s:
+used by Liao et al.). For each obstacle within the influence distance (d <= d_s):
 
     Lambda_i = -k0 phi_i exp(-c1 |phi_i|) exp(-c2 d_i),   u_ob = [0, Lambda_i]
 
 phi is the obstacle's bearing in the robot frame and d the robot's edge-to-edge
-clearance (the paper's text says "person and obstacle"; it is the robot's). Reading:
-only obstacles in the forward half plane (|phi| < pi/2) repel. A repeller behind the
-robot is not on its way, and eq 14 read literally would command its largest turn rate
-for an obstacle just passed (phi near pi gives |Lambda| = 49 rad/s with Table 2 values).
+clearance (the paper's text says "person and obstacle"; it is the robot's).
+
+Readings (Table 2's c1 = 0.42 /rad hardly decays with bearing, so read literally eq 14
+turns the robot hard away from anything within d_s, including an obstacle it is
+passing beside; phi near pi would even command 49 rad/s):
+
+* only obstacles on the robot's way repel: ahead (abs(phi) < pi/2) and with the centre
+  within ``r_o + r_robot + COURSE_MARGIN`` of the heading ray, so the term lets go once
+  the robot's heading clears the obstacle and the pose loop can bring it back;
+* d_s = 1.5 m edge to edge (the paper's 0.6 m is shorter than the distance a 40 kg base
+  at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s).
+
 BD2 is the same term with the inner loop's heading compensation sigma switched off.
 """
 
@@ -22,10 +30,19 @@ from ..accompany import Pose
 from ..params import BDParams
 from . import relative
 
+#: free space beyond contact that still counts as "on the robot's way", m
+COURSE_MARGIN = 0.4
+
+
+def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> bool:
+    """Whether an obstacle at clearance d and bearing phi lies on the robot's heading ray."""
+    centre = d + r_obstacle + robot_radius
+    return abs(phi) < math.pi / 2.0 and abs(centre * math.sin(phi)) < r_obstacle + robot_radius + COURSE_MARGIN
+
 
 def bd_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: BDParams) -> tuple[float, float]:
     w = 0.0
-    for d, phi, _, _ in relative(robot, obstacles, robot_radius):
-        if d <= p.d_s and abs(phi) < math.pi / 2.0:
+    for r, (d, phi, _, _) in zip(obstacles[:, 2], relative(robot, obstacles, robot_radius), strict=True):
+        if d <= p.d_s and on_course(d, phi, float(r), robot_radius):
             w += -p.k0 * phi * math.exp(-p.c1 * abs(phi)) * math.exp(-p.c2 * max(d, 0.0))
     return 0.0, w

@@ -67,13 +67,14 @@ DEFAULT_OBSTACLE_TOPIC = "/obstacles"
 class Series:
     """The aligned arrays behind one bag's metrics (for plots)."""
 
-    t: Array
-    robot: Array
-    person: Array
+    t: Array  # s from the first sample
     cmd: Array
-    obstacles: Array
-    side: str
-    rho_d: float
+    robot: Array | None = None  # None for a command stream evaluated alone
+    person: Array | None = None
+    obstacles: Array | None = None
+    side: str = "left"
+    rho_d: float = 1.0
+    robot_radius: float = 0.3
 
 
 @dataclasses.dataclass
@@ -101,19 +102,24 @@ def evaluate_bag(path: Path, opts: EvalOptions) -> BagResult:
     """Evaluate one bag; bad data becomes ``problems`` (and no metrics if nothing was usable)."""
     res = BagResult(str(path), commands_only=opts.commands_only)
     try:
-        with Source(path) as src:
-            res.storage = src.storage
-            res.notes += src.notes
-            roles = _roles(src, opts)
-            res.topics = dict(roles)
-            data = read_streams(src, roles)
-        if data.damage:
-            res.problems.append(f"{data.damage}; evaluated the {data.messages} messages read before it")
-        _evaluate(res, data, opts)
+        with np.errstate(all="ignore"):  # damaged data may overflow; non-finite samples are reported
+            _evaluate_into(res, path, opts)
     except EvalError as err:
         res.problems.append(str(err))
         res.metrics = None
     return res
+
+
+def _evaluate_into(res: BagResult, path: Path, opts: EvalOptions) -> None:
+    with Source(path) as src:
+        res.storage = src.storage
+        res.notes += src.notes
+        roles = _roles(src, opts)
+        res.topics = dict(roles)
+        data = read_streams(src, roles)
+    if data.damage:
+        res.problems.append(f"{data.damage}; evaluated the {data.messages} messages read before it")
+    _evaluate(res, data, opts)
 
 
 def _roles(src: Source, opts: EvalOptions) -> dict[str, str]:
@@ -241,6 +247,7 @@ def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     if opts.commands_only:
         res.samples = len(cmd.t)
         res.metrics = core.command_metrics(cmd.t, cmd.values)
+        res.series = Series(cmd.t - cmd.t[0], cmd.values)
         return
     person, robot = clean["person"], clean["robot"]
     for role, c in (("person", person), ("robot", robot)):
@@ -272,7 +279,7 @@ def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     res.metrics = m.to_dict()
     if len(obstacles):
         res.verdict = core.trial_verdict(t, r, p, side, opts.rho_d, obstacles, opts.robot_radius)
-    res.series = Series(t - t[0], r, p, u, obstacles, side, opts.rho_d)
+    res.series = Series(t - t[0], u, r, p, obstacles, side, opts.rho_d, opts.robot_radius)
 
 
 def infer_side(robot: Array, person: Array) -> str:

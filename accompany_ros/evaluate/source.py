@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import sqlite3
+import struct
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import zstandard
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -35,7 +36,8 @@ BAG_SUFFIXES = (".mcap", ".db3", ".bag", ".zstd")
 # Errors rosbags, sqlite3, zstd and mcap raise for a damaged file.
 READ_ERRORS: tuple[type[BaseException], ...] = (
     AnyReaderError, ReaderError, SerdeError, TypesysError, sqlite3.Error, zstandard.ZstdError, McapError,
-    EOFError, OSError, KeyError, ValueError, AssertionError, IndexError,
+    EOFError, OSError, KeyError, ValueError, AssertionError, IndexError, TypeError, OverflowError, MemoryError,
+    struct.error,
 )
 
 
@@ -170,8 +172,12 @@ class Source:
             except READ_ERRORS:
                 broken.append(f)
         if broken:
+            # topics and counts are only known after a pass over the records
             self._stream = True
             self.storage = "mcap (streamed, no index)"
+            for f in broken:
+                for _ in self._stream_file(f, set()):
+                    pass
 
     # -- reading ---------------------------------------------------------------------------
 
@@ -228,9 +234,9 @@ class Source:
                     counts[c.topic] = counts.get(c.topic, 0) + 1
                     if c.topic in topics:
                         yield c, rec.log_time, rec.data
-        for topic, n in counts.items():
-            msgtype, old = self.topics.get(topic, ("?", 0))
-            self.topics[topic] = (msgtype, old + n)
+        if not topics:  # the counting pass
+            for topic, n in counts.items():
+                self.topics[topic] = (self.topics[topic][0], self.topics[topic][1] + n)
         if self.damage is None and size > good + 64:
             self.damage = f"{path.name}: {size - good} bytes after the last record were not readable"
 
@@ -264,5 +270,7 @@ def _is_mcap(path: Path) -> bool:
 
 
 def _why(err: BaseException) -> str:
+    if isinstance(err, EndOfFile):
+        return "the file ends inside a record"
     text = " ".join(str(a) for a in err.args) if err.args else type(err).__name__
     return text.strip().rstrip(".") or type(err).__name__

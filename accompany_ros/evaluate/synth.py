@@ -86,7 +86,8 @@ def pose_messages(template: tuple[bytes, int], t_ns: NDArray[np.int64], xyth: Ar
     raw, off = template
     out = []
     half = xyth[:, 2] / 2.0
-    qz, qw = np.sin(half), np.cos(half)
+    with np.errstate(invalid="ignore"):  # NaN poses are written on purpose by the bad-input tests
+        qz, qw = np.sin(half), np.cos(half)
     for i in range(len(t_ns)):
         b = bytearray(raw)
         if stamped:

@@ -241,7 +241,7 @@ def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<timestamp>)")
     parser.add_argument("--scenario", default=DEFAULT_SCENARIO, help="scenario name or file")
-    parser.add_argument("--source", choices=("amfitrack", "vicon"), default="amfitrack", help="person pose source")
+    parser.add_argument("--source", choices=("amfitrack", "vicon"), default="vicon", help="person pose source")
     parser.add_argument("--rate-factor", type=float, default=0.0, help="sim speed cap (0 = lockstep as fast as possible)")
     parser.add_argument("--params-file", type=Path, default=None, help="controller params (default config/controller.yaml)")
     parser.set_defaults(func=run_demo)

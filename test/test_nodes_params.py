@@ -1,0 +1,56 @@
+"""The shipped YAML loads through --params-file; bad values are refused at start in one line."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from accompany_ros.params import config_dir
+
+BIN = Path(sys.executable).parent
+
+
+def _env(offset: int) -> dict[str, str]:
+    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "ROS_DOMAIN_ID": str(201 + (os.getpid() + offset) % 30)}
+
+
+def _controller(*ros_args: str, timeout: float = 20.0) -> subprocess.CompletedProcess[str]:
+    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"), *ros_args]
+    return subprocess.run(cmd, env=_env(0), capture_output=True, text=True, timeout=timeout)
+
+
+def test_out_of_range_value_is_refused_in_one_line() -> None:
+    r = _controller("-p", "rho_d:=99.0")
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr + r.stdout
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert lines == ["controller: parameter rho_d: 99.0 m is outside [0.5, 5.0]"], r.stderr
+
+
+def test_inconsistent_and_wrong_type_values_are_refused() -> None:
+    r = _controller("-p", "rho_d:=0.5", "-p", "intimate_radius:=0.6")
+    assert r.returncode == 2 and "intimate zone" in r.stderr and "Traceback" not in r.stderr
+    r = _controller("-p", "method:=teleport")
+    assert r.returncode == 2 and "method" in r.stderr and "Traceback" not in r.stderr
+    r = _controller("-p", "rho_d:=fast")
+    assert r.returncode == 2 and "rho_d" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_shipped_yaml_starts_and_stops_cleanly() -> None:
+    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")]
+    p = subprocess.Popen(cmd, env=_env(1), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(3.0)
+    p.terminate()  # SIGTERM: clean shutdown, zero command published
+    out, _ = p.communicate(timeout=15)
+    assert p.returncode == 0, out
+    assert "controller ready" in out and "Traceback" not in out
+
+
+def test_sim_refuses_a_missing_scenario() -> None:
+    r = subprocess.run([str(BIN / "sim"), "--ros-args", "-p", "scenario:=nowhere"], env=_env(2),
+                       capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "nowhere" in r.stderr

@@ -154,7 +154,7 @@ def read_bag(path: Path, obstacle_radius: float = 0.3) -> BagData:
         with AnyReader([Path(path)]) as reader:
             for conn, logtime, raw in reader.messages():
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg: Any = reader.deserialize(raw, conn.msgtype)
                 if conn.topic == "/odom":
                     p, q = msg.pose.pose.position, msg.pose.pose.orientation
                     odom[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))

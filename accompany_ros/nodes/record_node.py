@@ -127,8 +127,10 @@ class RecordNode(Node):
             durability=QoSDurabilityPolicy.VOLATILE,
         )
         self.counts[topic] = 0
-        self.create_subscription(message_class(msgtype), topic, lambda data, t=topic: self._on_msg(t, data), qos,
-                                 raw=True)
+        def callback(data: Any, t: str = topic) -> None:
+            self._on_msg(t, data)
+
+        self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
 
     def _connection(self, topic: str) -> Any:
         conn = self.connections.get(topic)

@@ -70,6 +70,10 @@ def yaw_of(q: Array) -> Array:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def _text(raw: NDArray[np.uint8]) -> str:
+    return bytes(raw).rstrip(b"\0").decode("utf-8", "replace")
+
+
 def _pose_values(mat: NDArray[np.uint8], off: int) -> Array:
     p = _f8(mat, off, 7)
     return np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
@@ -99,11 +103,16 @@ def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
         end = 12 + int(fl)
         if end > length - ENCAPSULATION:
             return None
-        # frame ids of equal length may still differ: split on the bytes themselves
-        names, inv = np.unique(sub[:, ENCAPSULATION + 12: ENCAPSULATION + end], axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        for k, raw in enumerate(names):
-            frames.append((bytes(raw).rstrip(b"\0").decode("utf-8", "replace"), rows[inv == k]))
+        # frame ids of equal length may still differ: split on the bytes themselves (the
+        # common case, one frame id, is checked first because row-wise unique sorts)
+        fb = sub[:, ENCAPSULATION + 12: ENCAPSULATION + end]
+        if np.array_equal(fb, np.broadcast_to(fb[0], fb.shape)):
+            frames.append((_text(fb[0]), rows))
+        else:
+            names, inv = np.unique(fb, axis=0, return_inverse=True)
+            inv = inv.reshape(-1)
+            for k, raw in enumerate(names):
+                frames.append((_text(raw), rows[inv == k]))
         if kind == "pose_stamped":
             off = _align(end, 8)
             if off + 56 > length - ENCAPSULATION:
@@ -123,7 +132,7 @@ def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
                 off = _align(c + 4 + int(cl), 8)
                 if child is None:
                     a = ENCAPSULATION + c + 4
-                    child = bytes(sub[crow[0], a: a + int(cl)]).rstrip(b"\0").decode("utf-8", "replace")
+                    child = _text(sub[crow[0], a: a + int(cl)])
                 if off + 56 > length - ENCAPSULATION:
                     return None
                 values[rows[crow]] = _pose_values(sub[crow], off)

@@ -85,7 +85,8 @@ class BagResult:
     time_sources: dict[str, str] = dataclasses.field(default_factory=dict)
     topics: dict[str, str] = dataclasses.field(default_factory=dict)
     side: str | None = None
-    samples: int = 0
+    samples: int = 0  # evaluated (aligned) samples
+    messages: int = 0  # messages read from the bag
     commands_only: bool = False
     metrics: dict[str, Any] | None = None
     verdict: core.TrialVerdict | None = None
@@ -117,6 +118,7 @@ def _evaluate_into(res: BagResult, path: Path, opts: EvalOptions) -> None:
         roles = _roles(src, opts)
         res.topics = dict(roles)
         data = read_streams(src, roles)
+    res.messages = data.messages
     if data.damage:
         res.problems.append(f"{data.damage}; evaluated the {data.messages} messages read before it")
     _evaluate(res, data, opts)

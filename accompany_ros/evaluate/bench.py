@@ -1,0 +1,125 @@
+"""``accompany bench eval``: evaluation speed against rosbags' raw iteration.
+
+A bag of the usual mix (person PoseStamped 100 Hz, /odom Odometry 50 Hz, /cmd_vel Twist
+50 Hz; an hour is 720k messages) is written with rosbags (MCAP) into a temporary folder.
+Each measurement runs in a fresh subprocess so its peak resident memory (ru_maxrss) is
+its own: (a) rosbags iterating the raw messages, no deserialization; (b) rosbags with its
+generic deserialization of every message; (c) ``evaluate_bag`` end to end (reading, bulk
+decoding, alignment, metrics). The issue's target: (c) at least half as fast as (a).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+MODES = ("raw", "deserialize", "eval")
+
+
+@dataclasses.dataclass(frozen=True)
+class Measure:
+    mode: str
+    messages: int
+    seconds: float
+    peak_rss_mb: float
+
+    @property
+    def rate(self) -> float:
+        return self.messages / self.seconds if self.seconds > 0 else float("nan")
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchResult:
+    duration_s: float
+    messages: int
+    bag_mb: float
+    write_s: float
+    measures: dict[str, Measure]
+
+    @property
+    def ratio(self) -> float:
+        """Evaluation speed over raw iteration speed (target >= 0.5)."""
+        return self.measures["eval"].rate / self.measures["raw"].rate
+
+
+def write_long_bag(path: Path, duration: float) -> int:
+    from .synth import long_run, our_topics, write_bag
+
+    tc, robot, person, cmd, tp, tr = long_run(duration)
+    topics = our_topics(tc, robot, person, cmd, person_t=tp, robot_t=tr)
+    write_bag(path, topics)
+    return sum(len(tp.log_ns) for tp in topics)
+
+
+def measure(mode: str, path: Path) -> dict[str, Any]:
+    """One measurement in this process (called in a subprocess by :func:`run`)."""
+    from rosbags.highlevel import AnyReader
+
+    from .evaluator import EvalOptions, evaluate_bag
+
+    t0 = time.perf_counter()
+    n = 0
+    if mode == "eval":
+        res = evaluate_bag(path, EvalOptions())
+        if res.metrics is None:
+            raise SystemExit(f"evaluation failed: {res.problems}")
+        n = res.messages
+    else:
+        with AnyReader([path]) as r:
+            if mode == "raw":
+                for _ in r.messages():
+                    n += 1
+            else:
+                for conn, _, raw in r.messages():
+                    r.deserialize(raw, conn.msgtype)
+                    n += 1
+    dt = time.perf_counter() - t0
+    rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
+    return {"mode": mode, "messages": n, "seconds": dt, "peak_rss_mb": rss_kb / 1024.0}
+
+
+def run(duration: float, keep: Path | None = None) -> BenchResult:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = (keep if keep is not None else Path(tmp)) / "bench_eval_bag"
+        t0 = time.perf_counter()
+        n = write_long_bag(path, duration)
+        write_s = time.perf_counter() - t0
+        size = sum(f.stat().st_size for f in path.iterdir())
+        measures = {}
+        for mode in MODES:
+            out = subprocess.run([sys.executable, "-m", "accompany_ros.evaluate.bench", mode, str(path)],
+                                 check=True, capture_output=True, text=True)
+            d = json.loads(out.stdout)
+            measures[mode] = Measure(d["mode"], d["messages"], d["seconds"], d["peak_rss_mb"])
+    return BenchResult(duration, n, size / 1e6, write_s, measures)
+
+
+def to_text(r: BenchResult) -> str:
+    lines = [f"bench eval: {r.duration_s:.0f} s bag, {r.messages} messages, {r.bag_mb:.0f} MB (written in {r.write_s:.1f} s)",
+             f"{'':34}{'msgs/s':>10}{'seconds':>9}{'peak RSS MB':>13}"]
+    names = {"raw": "rosbags raw iteration", "deserialize": "rosbags + generic deserialization",
+             "eval": "accompany eval (end to end)"}
+    for mode in MODES:
+        m = r.measures[mode]
+        lines.append(f"{names[mode]:34}{m.rate:>10.0f}{m.seconds:>9.2f}{m.peak_rss_mb:>13.0f}")
+    lines.append(f"eval / raw speed ratio: {r.ratio:.2f} (target >= 0.50)")
+    return "\n".join(lines)
+
+
+def to_json(r: BenchResult) -> str:
+    return json.dumps({
+        "duration_s": r.duration_s, "messages": r.messages, "bag_mb": r.bag_mb, "write_s": r.write_s,
+        "measures": {k: {**dataclasses.asdict(m), "msgs_per_s": m.rate} for k, m in r.measures.items()},
+        "eval_over_raw": r.ratio,
+    }, indent=2)
+
+
+if __name__ == "__main__":
+    print(json.dumps(measure(sys.argv[1], Path(sys.argv[2]))))

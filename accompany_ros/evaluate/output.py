@@ -8,6 +8,8 @@ import json
 import math
 from typing import Any
 
+import numpy as np
+
 from .evaluator import BagResult, flat_metrics
 
 # (header, metric key in the flattened dict, format)
@@ -94,7 +96,9 @@ def text_table(results: list[BagResult], agg: dict[str, Any] | None) -> str:
 
 
 def _jsonable(x: Any) -> Any:
-    """NaN and infinity are not JSON: they become null."""
+    """NaN and infinity are not JSON: they become null; numpy scalars become Python ones."""
+    if isinstance(x, np.generic):
+        x = x.item()
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):

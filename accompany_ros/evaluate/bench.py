@@ -2,7 +2,7 @@
 
 A bag of the usual mix (person PoseStamped 100 Hz, /odom Odometry 50 Hz, /cmd_vel Twist
 50 Hz; an hour is 720k messages) is written with rosbags (MCAP) into a temporary folder.
-Each measurement runs in a fresh subprocess so its peak resident memory (ru_maxrss) is
+Each measurement runs in a fresh subprocess so its peak resident memory (VmHWM) is
 its own: (a) rosbags iterating the raw messages, no deserialization; (b) rosbags with its
 generic deserialization of every message; (c) ``evaluate_bag`` end to end (reading, bulk
 decoding, alignment, metrics). The issue's target: (c) at least half as fast as (a).
@@ -81,8 +81,19 @@ def measure(mode: str, path: Path) -> dict[str, Any]:
                     r.deserialize(raw, conn.msgtype)
                     n += 1
     dt = time.perf_counter() - t0
-    rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
-    return {"mode": mode, "messages": n, "seconds": dt, "peak_rss_mb": rss_kb / 1024.0}
+    return {"mode": mode, "messages": n, "seconds": dt, "peak_rss_mb": peak_rss_kb() / 1024.0}
+
+
+def peak_rss_kb() -> float:
+    """Peak resident memory of this process. VmHWM is reset by exec; ru_maxrss is not (a
+    child started by a parent that wrote the bag would report the parent's peak)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1])
+    except OSError:
+        pass
+    return float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
 def run(duration: float, keep: Path | None = None) -> BenchResult:

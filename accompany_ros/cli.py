@@ -25,9 +25,35 @@ def build_parser() -> argparse.ArgumentParser:
     from . import bench as bench_mod
 
     bench_mod.add_parsers(bsub)
+    from .evaluate import cli as eval_cli
+
+    be = bsub.add_parser("eval", help="bag evaluation speed against rosbags' raw iteration")
+    eval_cli.add_bench_eval_arguments(be)
+    be.set_defaults(func=eval_cli.run_bench_eval)
     run = sub.add_parser("run", help="run one scenario in-process and print its metrics")
     bench_mod.add_run_arguments(run)
+    ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
+    eval_cli.add_eval_arguments(ev)
+    ev.set_defaults(func=eval_cli.run_eval)
+    bl = bsub.add_parser("latency", help="person pose -> cmd_vel latency through the controller over DDS")
+    from . import demo
+
+    bl.set_defaults(func=_latency)
+    bl.add_argument("--rate", type=float, default=100.0, help="person pose input rate (Hz)")
+    bl.add_argument("--duration", type=float, default=10.0, help="measured seconds")
+    bl.add_argument("--json", action="store_true", help="print one JSON object")
+    dm = sub.add_parser("demo", help="the full ROS graph on the figure-8 with obstacles, recorded and evaluated")
+    demo.add_demo_arguments(dm)
+    dm.set_defaults(func=demo.run_demo)
+    bag = sub.add_parser("bag", help="bag maintenance")
+    eval_cli.add_bag_arguments(bag.add_subparsers(dest="bag", required=True, parser_class=_Parser))
     return p
+
+
+def _latency(args: argparse.Namespace) -> int:
+    from .nodes import bench_latency  # imports rclpy: only when asked for
+
+    return int(bench_latency.run_latency(args))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

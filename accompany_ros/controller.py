@@ -97,18 +97,19 @@ class AccompanyController:
             v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)
         else:
             raise ValueError(f"unknown method {cfg.method!r}")
-        dv, dw = self._avoidance(robot, obstacles)
+        dv, dw = self._avoidance(robot, obstacles, (person.x, person.y))
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, (v0 + dv, w0 + dw))
 
-    def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64]) -> tuple[float, float]:
+    def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64],
+                   person_xy: tuple[float, float]) -> tuple[float, float]:
         cfg = self.cfg
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
-            return bd_term(robot, obstacles, cfg.robot_radius, cfg.bd)
+            return bd_term(robot, obstacles, cfg.robot_radius, cfg.bd, person_xy)
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

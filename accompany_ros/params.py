@@ -74,10 +74,10 @@ class AdmittanceParams:
 class InnerLoopParams:
     """PD pose loop in the robot frame with heading compensation (eq 11-13), Table 2."""
 
-    kpv: float = param(15.1, "linear P gain K_pv", "1/s", 0.0, 100.0)
-    kdv: float = param(10.0, "linear D gain K_dv", "", 0.0, 100.0)
-    kpw: float = param(10.0, "angular P gain K_pw", "rad/(s m)", 0.0, 100.0)
-    kdw: float = param(10.2, "angular D gain K_dw", "rad/m", 0.0, 100.0)
+    kpv: float = param(5.0, "linear P gain K_pv (retuned; paper 15.1)", "1/s", 0.0, 100.0)
+    kdv: float = param(0.5, "linear D gain K_dv (retuned; paper 10.0)", "", 0.0, 100.0)
+    kpw: float = param(5.0, "angular P gain K_pw (retuned; paper 10.0)", "rad/(s m)", 0.0, 100.0)
+    kdw: float = param(0.5, "angular D gain K_dw (retuned; paper 10.2)", "rad/m", 0.0, 100.0)
     kpth: float = param(1.3, "heading compensation gain K_pth", "1/s", 0.0, 100.0)
     psi: float = param(0.2, "heading compensation gate psi on |e_x| and |e_y|", "m", 0.0, 5.0)
     deriv_tau: float = param(0.05, "time constant of the derivative low-pass", "s", 0.0, 1.0)
@@ -224,6 +224,13 @@ def check_value(spec: Spec, value: Any) -> Any:
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"{spec.name}: expected a number, got {value!r}")
+    if spec.type is int:
+        if isinstance(value, float) and not value.is_integer():
+            raise ParameterError(f"{spec.name}: expected an integer, got {value!r}")
+        n = int(value)
+        if (spec.lo is not None and n < spec.lo) or (spec.hi is not None and n > spec.hi):
+            raise ParameterError(f"{spec.name}: {n} is outside [{spec.lo}, {spec.hi}]")
+        return n
     x = float(value)
     if not math.isfinite(x):
         raise ParameterError(f"{spec.name}: must be finite, got {value!r}")

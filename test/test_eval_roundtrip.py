@@ -124,7 +124,11 @@ def test_obstacle_trials_and_aggregate(tmp_path: Path, figure8: RunLog, figure8_
     trial = results[0]
     _compare(trial.metrics or {}, log.metrics().to_dict())
     ref = trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, log.obstacles, log.robot_radius)
-    assert trial.verdict == ref
+    v = trial.verdict
+    assert v is not None
+    assert (v.failed, v.collision, v.returned) == (ref.failed, ref.collision, ref.returned)
+    assert v.min_clearance == pytest.approx(ref.min_clearance, **EXACT)
+    assert v.t_closest == pytest.approx(ref.t_closest, **EXACT)
     assert results[1].verdict is None  # no obstacles: not a trial
     agg = aggregate(results)
     assert agg["p_fail"] == float(ref.failed)

@@ -20,7 +20,7 @@ from .accompany import PersonState, Pose, desired_pose, desired_velocity
 from .admittance import AdmittanceFilter
 from .avoidance import relative
 from .avoidance.apf import apf_term
-from .avoidance.bd import bd_term
+from .avoidance.bd import BDAvoider
 from .avoidance.vsm import vsm_term
 from .following.pid import pid_follow
 from .following.vsm import vsm_follow
@@ -53,6 +53,7 @@ class AccompanyController:
         self.inner = InnerLoop(cfg.inner, heading_compensation=cfg.avoidance != "bd2")
         self.admittance = AdmittanceFilter(cfg.admittance, cfg.rho_d)
         self.limiter = Limiter(cfg.limits, accel_limit)
+        self.bd = BDAvoider(cfg.bd)
         self.t_prev: float | None = None
 
     def reset(self) -> None:
@@ -60,6 +61,7 @@ class AccompanyController:
         self.admittance.initialised = False
         self.inner.reset()
         self.limiter.prev = None
+        self.bd.reset()
 
     def step(
         self,
@@ -109,7 +111,7 @@ class AccompanyController:
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
-            return bd_term(robot, obstacles, cfg.robot_radius, cfg.bd, person_xy)
+            return self.bd(robot, obstacles, cfg.robot_radius, person_xy)
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

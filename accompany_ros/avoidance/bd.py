@@ -3,7 +3,7 @@ used by Liao et al.). For each obstacle within the influence distance (d <= d_s)
 
     Lambda_i = -k0 phi_i exp(-c1 |phi_i|) exp(-c2 d_i),   u_ob = [0, Lambda_i]
 
-phi is the obstacle's bearing in the robot frame and d the robot's edge-to-edge
+phi is the bearing of the repeller in the robot frame and d the robot's edge-to-edge
 clearance (the paper's text says "person and obstacle"; it is the robot's).
 
 Readings (Table 2's c1 = 0.42 /rad hardly decays with bearing, so read literally eq 14
@@ -14,16 +14,15 @@ passing beside; phi near pi would even command 49 rad/s):
   within ``r_o + r_robot + COURSE_MARGIN`` of the heading ray, so the term lets go once
   the robot's heading clears the obstacle and the pose loop can bring it back;
 * d_s = 1.5 m edge to edge (the paper's 0.6 m is shorter than the distance a 40 kg base
-  at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s).
-
-* the side to pass on: eq 14 turns away from the side the obstacle appears on, which on
-  the inside of a turn (the path curves toward the obstacle) steers the robot into its
-  companion. When the gap between the person and the obstacle cannot take the robot
-  (narrower than its diameter plus COURSE_MARGIN), the repeller is placed not at the
-  obstacle's centre but at its edge on the person's side (phi -> phi -+ the half angle
-  the obstacle subtends, inflated by the robot radius and COURSE_MARGIN), so the
-  heading is pushed past the far edge and the robot passes on the side away from the
-  person, as a walking companion would.
+  at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s);
+* the side to pass on is chosen once, when the obstacle enters d_s, and kept until it
+  leaves: eq 14 steers away from the side the obstacle's centre appears on, and a side
+  that flips while passing drives the robot into the obstacle. If the gap between the
+  person and the obstacle cannot take the robot (narrower than its diameter plus
+  COURSE_MARGIN) the side is the one away from the person, as a walking companion
+  would pass; otherwise it is the side eq 14 picks. The repeller is then the obstacle's
+  edge on the other side (bearing phi -+ the half angle it subtends, inflated by the
+  robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
 
 BD2 is the same term with the inner loop's heading compensation sigma switched off.
 """
@@ -43,6 +42,10 @@ from . import relative
 COURSE_MARGIN = 0.4
 #: footprint radius of the accompanied person, m
 PERSON_RADIUS = 0.3
+#: an obstacle seen within this distance of a remembered one is the same obstacle, m
+SAME_OBSTACLE = 0.5
+
+LEFT, RIGHT = 1, -1
 
 
 def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> bool:
@@ -51,19 +54,46 @@ def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> b
     return abs(phi) < math.pi / 2.0 and abs(centre * math.sin(phi)) < r_obstacle + robot_radius + COURSE_MARGIN
 
 
-def bd_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: BDParams,
-            person_xy: tuple[float, float] | None = None) -> tuple[float, float]:
-    w = 0.0
-    for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
-        if d > p.d_s or not on_course(d, phi, float(r), robot_radius):
-            continue
+class BDAvoider:
+    """Eq 14-16 with the passing side committed per obstacle (see module docstring)."""
+
+    def __init__(self, params: BDParams) -> None:
+        self.p = params
+        self._sides: list[tuple[float, float, int]] = []  # (x, y, side the robot passes on)
+
+    def reset(self) -> None:
+        self._sides = []
+
+    def _side(self, ox: float, oy: float, phi: float, robot: Pose, person_xy: tuple[float, float] | None,
+              r: float, robot_radius: float) -> int:
+        for x, y, side in self._sides:
+            if math.hypot(x - ox, y - oy) < SAME_OBSTACLE:
+                return side
+        side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
         if person_xy is not None:
-            gap = math.hypot(person_xy[0] - ox, person_xy[1] - oy) - float(r) - PERSON_RADIUS
+            gap = math.hypot(person_xy[0] - ox, person_xy[1] - oy) - r - PERSON_RADIUS
             if gap < 2.0 * robot_radius + COURSE_MARGIN:
                 dx, dy = person_xy[0] - robot.x, person_xy[1] - robot.y
                 person_on_left = -math.sin(robot.th) * dx + math.cos(robot.th) * dy > 0.0
-                centre = d + float(r) + robot_radius
-                half = math.asin(min(1.0, (float(r) + robot_radius + COURSE_MARGIN) / centre))
-                phi = phi + half if person_on_left else phi - half
-        w += -p.k0 * phi * math.exp(-p.c1 * abs(phi)) * math.exp(-p.c2 * max(d, 0.0))
-    return 0.0, w
+                side = RIGHT if person_on_left else LEFT
+        self._sides.append((ox, oy, side))
+        return side
+
+    def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
+                 person_xy: tuple[float, float] | None = None) -> tuple[float, float]:
+        p = self.p
+        w = 0.0
+        active: list[tuple[float, float, int]] = []
+        for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
+            if d > p.d_s:
+                continue
+            side = self._side(float(ox), float(oy), phi, robot, person_xy, float(r), robot_radius)
+            active.append((float(ox), float(oy), side))
+            if not on_course(d, phi, float(r), robot_radius):
+                continue
+            centre = d + float(r) + robot_radius
+            half = math.asin(min(1.0, (float(r) + robot_radius + COURSE_MARGIN) / centre))
+            rep = phi - side * half  # the edge the robot must stay clear of
+            w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
+        self._sides = active
+        return 0.0, w

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -40,6 +40,9 @@ from .geometry import to_world, wrap
 from .metrics import Metrics, compute
 from .params import BaseParams, ControllerConfig
 from .person import PathWalk, PersonModel, StraightWalk, TrackWalk, figure8_points
+
+if TYPE_CHECKING:
+    from .safety import SafetyLimiter
 
 
 class ScenarioError(ValueError):
@@ -165,8 +168,9 @@ class RunLog:
 
 
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
-        accel_limit: bool | None = None) -> RunLog:
-    """Run one scenario in-process, far faster than real time."""
+        accel_limit: bool | None = None, safety: SafetyLimiter | None = None) -> RunLog:
+    """Run one scenario in-process, far faster than real time; ``safety`` (if given)
+    filters every command after the controller, as in the node."""
     cfg = dataclasses.replace(cfg, side=scenario.side)
     person_model = scenario.person_model()
     duration = min(scenario.duration, person_model.duration + 5.0)
@@ -181,9 +185,12 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
         ps = person_model.state(t)
         pose = robot.pose
         out = ctrl.step(t, pose, (robot.v, robot.w), ps, scenario.obstacles)
-        log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, out.v, out.w,
+        v, w = out.v, out.w
+        if safety is not None:
+            v, w = safety(v, w, dt, pose, ps, scenario.obstacles)
+        log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                   out.desired.x, out.desired.y, out.reference.x, out.reference.y)
-        robot.step(out.v, out.w, dt)
+        robot.step(v, w, dt)
     return RunLog(
         t=log[:, 0], robot=log[:, 1:4], person=log[:, 4:7], cmd=log[:, 7:9],
         desired=np.column_stack([log[:, 9:11], log[:, 6]]),

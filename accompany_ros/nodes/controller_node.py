@@ -35,6 +35,7 @@ from ..estimator import EstimatorParams, PersonEstimator
 from ..geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
 from ..metrics import COMFORT_BAND
 from ..params import ControllerConfig, ParameterError, build
+from ..safety import SafetyLimiter, SafetyParams
 from ..supervisor import REASONS, OdomHistory, StampGate, State, Supervisor, SupervisorParams
 from .common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
 
@@ -53,6 +54,7 @@ class ControllerNode(Node):
         self.cfg_names = declare_specs(self, ControllerConfig)
         self.sup_names = declare_specs(self, SupervisorParams)
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
+        self.safety_names = declare_specs(self, SafetyParams, "safety.")
         person_topic = declare(self, "person_topic", "/human/pose", "person pose topic (PoseStamped)")
         odom_topic = declare(self, "odom_topic", "/odom", "odometry topic (Odometry)")
         obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres (PoseArray)")
@@ -70,6 +72,9 @@ class ControllerNode(Node):
         self.cfg = build(ControllerConfig, values(self, self.cfg_names))
         sup_p = build(SupervisorParams, values(self, self.sup_names))
         est_p = build(EstimatorParams, values(self, self.est_names, "estimator."))
+        # the safety limiter sits after the control law and the stop ramp: every command passes it
+        self.safety = SafetyLimiter(build(SafetyParams, values(self, self.safety_names, "safety.")),
+                                    self.cfg.limits, self.cfg.robot_radius)
         self.ctrl = AccompanyController(self.cfg)
         self.sup = Supervisor(sup_p, self.cfg.limits)
         self.estimator = PersonEstimator(est_p)
@@ -205,24 +210,35 @@ class ControllerNode(Node):
         dec = self.sup.tick(now, self.t_person, self.t_odom)
         if dec.changed:
             self.get_logger().info(f"state: {dec.state.value}")
+        obstacles = self.obstacles if len(self.scan_obstacles) == 0 else np.vstack([self.obstacles, self.scan_obstacles])
         if not dec.run or self.robot is None:
-            v, w = self.sup.stop_command(dt)
+            v, w = self._safe(*self.sup.stop_command(dt), dt, now, obstacles)
+            self.sup.published(v, w)
             self._publish_cmd(v, w, now)
             self._periodic(now)
             return
         if dec.reset:
             self.ctrl.reset()
         robot = self.history.at(now) or self.robot
-        obstacles = self.obstacles if len(self.scan_obstacles) == 0 else np.vstack([self.obstacles, self.scan_obstacles])
+        person = self.estimator.state(now)
         t0 = time.perf_counter()
-        out = self.ctrl.step(now, robot, self.robot_vel, self.estimator.state(now), obstacles)
+        out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles)
+        v, w = self.safety(out.v, out.w, dt, robot, person, obstacles)
         self.step_ms.append((time.perf_counter() - t0) * 1e3)
         self.last_out = out
-        self.sup.published(out.v, out.w)
+        self.sup.published(v, w)
         if self.sup.set_avoiding(out.avoiding):
             self.get_logger().info(f"state: {self.sup.state.value}")
-        self._publish_cmd(out.v, out.w, now)
+        self._publish_cmd(v, w, now)
         self._periodic(now)
+
+    def _safe(self, v: float, w: float, dt: float, now: float, obstacles: NDArray[np.float64]) -> tuple[float, float]:
+        """The stop ramp through the safety limiter too (it only ever lowers |v|)."""
+        robot = None if self.robot is None else (self.history.at(now) or self.robot)
+        if robot is None:
+            return self.safety.limiter(v, w, dt)
+        person = self.estimator.state(now) if self.estimator.initialised else None
+        return self.safety(v, w, dt, robot, person, obstacles)
 
     def _publish_cmd(self, v: float, w: float, now: float) -> None:
         tw = Twist()
@@ -301,6 +317,12 @@ class ControllerNode(Node):
             for reason in REASONS:
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
         out["estimator_rejected"] = str(self.estimator.rejected)
+        st = self.safety.status
+        out["safety_v_cap"] = f"{st.v_cap:.3f}"
+        out["safety_limiting"] = st.limiting or "-"
+        out["safety_clearance_person"] = f"{st.clearance_person:.3f}"
+        out["safety_clearance_obstacle"] = f"{st.clearance_obstacle:.3f}"
+        out["safety_scaled_steps"] = str(self.safety.scaled_steps)
         return out
 
     def _publish_diagnostics(self, now: float) -> None:
@@ -316,7 +338,8 @@ class ControllerNode(Node):
         self.diag_pub.publish(arr)
 
     # --- run-time parameter changes -------------------------------------------------
-    def _candidate(self, params: list[Parameter]) -> tuple[ControllerConfig, SupervisorParams, EstimatorParams]:
+    def _candidate(self, params: list[Parameter]) -> tuple[ControllerConfig, SupervisorParams, EstimatorParams,
+                                                           SafetyParams]:
         changed = {p.name: p.value for p in params}
 
         def merged(names: list[str], prefix: str = "") -> dict[str, Any]:
@@ -325,7 +348,8 @@ class ControllerNode(Node):
             return cur
 
         return (build(ControllerConfig, merged(self.cfg_names)), build(SupervisorParams, merged(self.sup_names)),
-                build(EstimatorParams, merged(self.est_names, "estimator.")))
+                build(EstimatorParams, merged(self.est_names, "estimator.")),
+                build(SafetyParams, merged(self.safety_names, "safety.")))
 
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         try:
@@ -335,12 +359,16 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply(self, params: list[Parameter]) -> None:
-        cfg, sup_p, est_p = self._candidate([])
+        cfg, sup_p, est_p, safety_p = self._candidate([])
         rate_changed = cfg.rate_hz != self.cfg.rate_hz
         self.cfg = cfg
         self.ctrl = AccompanyController(cfg)  # starts from the measured velocity: no jump
         self.sup.p, self.sup.limits = sup_p, cfg.limits
         self.estimator.p = est_p
+        prev = self.safety.limiter.prev
+        self.safety = SafetyLimiter(safety_p, cfg.limits, cfg.robot_radius)
+        if prev is not None:
+            self.safety.reset(*prev)  # limits keep counting from the last published command
         if rate_changed:
             self.timer.cancel()
             self.destroy_timer(self.timer)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .accompany import PersonState, Pose, desired_pose, desired_velocity
 from .admittance import AdmittanceFilter
-from .avoidance import relative
+from .avoidance import clear_target, relative
 from .avoidance.apf import apf_term
 from .avoidance.bd import BDAvoider
 from .avoidance.vsm import vsm_term
@@ -81,6 +81,10 @@ class AccompanyController:
         self.t_prev = t
         xd = desired_pose(person, cfg.side, cfg.rho_d)
         xd_vel = desired_velocity(person, cfg.side, cfg.rho_d)
+        dv, dw = self._avoidance(robot, obstacles, (person.x, person.y))
+        if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
+            sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
+            xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
         ref, sigma = xd, False
         if cfg.method == "admittance":
@@ -99,7 +103,6 @@ class AccompanyController:
             v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)
         else:
             raise ValueError(f"unknown method {cfg.method!r}")
-        dv, dw = self._avoidance(robot, obstacles, (person.x, person.y))
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)

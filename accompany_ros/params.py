@@ -89,7 +89,7 @@ class LimitParams:
     """Command limits for a 40 kg indoor base. NaN switches an acceleration limit off."""
 
     v_max: float = param(2.0, "maximum forward speed", "m/s", 0.0, 5.0)
-    v_min: float = param(-0.5, "minimum (reverse) speed", "m/s", -5.0, 0.0)
+    v_min: float = param(0.0, "minimum (reverse) speed; 0 = never reverse beside a person", "m/s", -5.0, 0.0)
     w_max: float = param(2.0, "maximum |angular speed|", "rad/s", 0.0, 10.0)
     a_max: float = param(2.0, "maximum |linear acceleration| (limiter on)", "m/s^2", 0.0, 50.0)
     dw_max: float = param(8.0, "maximum |angular acceleration| (limiter on)", "rad/s^2", 0.0, 100.0)
@@ -147,6 +147,9 @@ class ControllerConfig:
     intimate_radius: float = param(0.45, "intimate zone radius (rho_d must exceed it)", "m", 0.0, 2.0)
     robot_radius: float = param(0.3, "robot footprint radius", "m", 0.0, 2.0)
     obstacle_radius: float = param(0.3, "radius of point obstacles (PoseArray)", "m", 0.0, 5.0)
+    target_margin: float = param(
+        0.3, "keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)",
+        "m", 0.0, 5.0)
     admittance: AdmittanceParams = dataclasses.field(default_factory=AdmittanceParams)
     inner: InnerLoopParams = dataclasses.field(default_factory=InnerLoopParams)
     limits: LimitParams = dataclasses.field(default_factory=LimitParams)

@@ -11,6 +11,7 @@ controller:
     intimate_radius: 0.45  # m, intimate zone radius (rho_d must exceed it)
     robot_radius: 0.3  # m, robot footprint radius
     obstacle_radius: 0.3  # m, radius of point obstacles (PoseArray)
+    target_margin: 0.3  # m, keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)
     admittance:
       m_xy: 1.0  # kg, virtual mass i on x and y (retuned; paper 0.01)
       b_xy: 2.0  # N s/m, virtual damping b on x and y (retuned; paper 0.05)
@@ -31,7 +32,7 @@ controller:
       feedforward: true  # add the reference's own velocity to the PD output
     limits:
       v_max: 2.0  # m/s, maximum forward speed
-      v_min: -0.5  # m/s, minimum (reverse) speed
+      v_min: 0.0  # m/s, minimum (reverse) speed; 0 = never reverse beside a person
       w_max: 2.0  # rad/s, maximum |angular speed|
       a_max: 2.0  # m/s^2, maximum |linear acceleration| (limiter on)
       dw_max: 8.0  # rad/s^2, maximum |angular acceleration| (limiter on)

@@ -39,3 +39,33 @@ def clearance(robot_xy: NDArray[np.float64], obstacles: NDArray[np.float64], rob
         return np.full(len(robot_xy), np.inf)
     d = np.hypot(robot_xy[:, None, 0] - obstacles[None, :, 0], robot_xy[:, None, 1] - obstacles[None, :, 1])
     return np.min(d - obstacles[None, :, 2], axis=1) - robot_radius
+
+
+def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
+                 margin: float, sides: dict[int, int] | None = None) -> Pose:
+    """Move a pose-loop target that lies inside an obstacle inflated by the robot radius and
+    ``margin`` out to that boundary, so the pose loop never pulls the robot into the obstacle
+    the avoidance term is steering it around (the two would otherwise fight: a local minimum).
+
+    Without a side the target moves radially out (toward the robot if it sits on the centre);
+    with ``sides[i]`` (+1: the robot passes obstacle i on its left as seen from the robot,
+    -1: on its right) it moves to the boundary point on that side of the robot-obstacle line,
+    so target and avoidance agree on the way round."""
+    x, y = target.x, target.y
+    for i, (ox, oy, r) in enumerate(obstacles):
+        keep = float(r) + robot_radius + margin
+        dx, dy = x - float(ox), y - float(oy)
+        dist = math.hypot(dx, dy)
+        if dist >= keep:
+            continue
+        side = (sides or {}).get(i)
+        if side is not None:
+            ax, ay = float(ox) - robot.x, float(oy) - robot.y
+            n = max(math.hypot(ax, ay), 1e-9)
+            dx, dy = -ay / n * side, ax / n * side  # left normal of the robot->obstacle line, times side
+            dist = 1.0
+        elif dist < 1e-3:
+            dx, dy = robot.x - float(ox), robot.y - float(oy)
+            dist = max(math.hypot(dx, dy), 1e-9)
+        x, y = float(ox) + dx / dist * keep, float(oy) + dy / dist * keep
+    return Pose(x, y, target.th)

@@ -17,10 +17,12 @@ passing beside; phi near pi would even command 49 rad/s):
   at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s);
 * the side to pass on is chosen once, when the obstacle enters d_s, and kept until it
   leaves: eq 14 steers away from the side the obstacle's centre appears on, and a side
-  that flips while passing drives the robot into the obstacle. If the gap between the
-  person and the obstacle cannot take the robot (narrower than its diameter plus
-  COURSE_MARGIN) the side is the one away from the person, as a walking companion
-  would pass; otherwise it is the side eq 14 picks. The repeller is then the obstacle's
+  that flips while passing drives the robot into the obstacle. If the gap the person
+  will leave beside the obstacle (their closest approach walking parallel to the robot)
+  cannot take the robot (narrower than its diameter plus COURSE_MARGIN) the side is the
+  one away from the person, as a walking companion would pass; otherwise it is the side
+  eq 14 picks. The pose loop's target is moved out of the obstacle on the same side
+  (:func:`accompany_ros.avoidance.clear_target`). The repeller is then the obstacle's
   edge on the other side (bearing phi -+ the half angle it subtends, inflated by the
   robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
 
@@ -71,7 +73,12 @@ class BDAvoider:
                 return side
         side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
         if person_xy is not None:
-            gap = math.hypot(person_xy[0] - ox, person_xy[1] - oy) - r - PERSON_RADIUS
+            # the person walks alongside, roughly parallel to the robot's heading: the gap is
+            # their closest approach to the obstacle along that line, not today's distance
+            ex, ey = ox - person_xy[0], oy - person_xy[1]
+            along = math.cos(robot.th) * ex + math.sin(robot.th) * ey
+            across = abs(-math.sin(robot.th) * ex + math.cos(robot.th) * ey)
+            gap = (across if along > 0.0 else math.hypot(ex, ey)) - r - PERSON_RADIUS
             if gap < 2.0 * robot_radius + COURSE_MARGIN:
                 dx, dy = person_xy[0] - robot.x, person_xy[1] - robot.y
                 person_on_left = -math.sin(robot.th) * dx + math.cos(robot.th) * dy > 0.0
@@ -97,3 +104,12 @@ class BDAvoider:
             w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
         self._sides = active
         return 0.0, w
+
+    def sides(self, obstacles: NDArray[np.float64]) -> dict[int, int]:
+        """Committed passing side per obstacle row (+1 left, -1 right), for the target shaping."""
+        out: dict[int, int] = {}
+        for i, (ox, oy, _) in enumerate(obstacles):
+            for x, y, side in self._sides:
+                if math.hypot(x - float(ox), y - float(oy)) < SAME_OBSTACLE:
+                    out[i] = side
+        return out

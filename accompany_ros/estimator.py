@@ -16,6 +16,7 @@ person who really is elsewhere (after a long dropout) is picked up again.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 
@@ -39,8 +40,14 @@ class EstimatorParams:
     gate_margin: float = param(0.3, "allowance for noise in the glitch gate", "m", 0.0, 5.0)
     reinit_after: float = param(10.0, "consecutive rejections before restarting the track", "", 1.0, 1000.0)
     max_predict: float = param(0.5, "longest extrapolation ahead of the last sample", "s", 0.0, 5.0)
+    heading_sigmas: float = param(3.0, "also hold the direction while the speed is below this many velocity "
+                                  "standard deviations (the direction of a noisy velocity is noise)", "", 0.0, 10.0)
+    stop_window: float = param(0.5, "on stopping, hold the direction of the track's displacement over this "
+                               "last stretch (0 = hold the last velocity direction)", "s", 0.0, 5.0)
 
 
+#: shortest displacement whose direction is trusted as the stopping direction (m)
+STOP_DISPLACEMENT = 0.15
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
 
@@ -57,6 +64,8 @@ class PersonEstimator:
         self.turn_rate = 0.0
         self.rejected_in_row = 0
         self.rejected = 0
+        self._moving = False
+        self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
 
     @property
     def initialised(self) -> bool:
@@ -122,13 +131,37 @@ class PersonEstimator:
         self._update_heading(dt)
         return True
 
+    def _hold_stop_direction(self) -> None:
+        """The direction of the last stretch walked: the velocity's direction is noisiest
+        exactly when the person slows down, the displacement's is not."""
+        if len(self._trail) < 2:
+            return
+        (_, x0, y0), (_, x1, y1) = self._trail[0], self._trail[-1]
+        if math.hypot(x1 - x0, y1 - y0) >= STOP_DISPLACEMENT:
+            self.heading = math.atan2(y1 - y0, x1 - x0)
+        self._trail.clear()
+
+    def _hold_below(self) -> float:
+        """Speed below which the walking direction is held (m/s)."""
+        sigma_v = math.sqrt(max(float(self.P[2, 2] + self.P[3, 3]) / 2.0, 0.0))
+        return max(self.p.heading_speed, self.p.heading_sigmas * sigma_v)
+
     def _update_heading(self, dt: float) -> None:
         vx, vy = float(self.x[2]), float(self.x[3])
-        if math.hypot(vx, vy) < self.p.heading_speed:
-            # standing: hold the direction, let the turn rate decay
+        if math.hypot(vx, vy) < self._hold_below():
+            # standing (or too uncertain to tell): hold the direction, let the turn rate decay
+            if self._moving:
+                self._moving = False
+                self._hold_stop_direction()
             self.turn_rate *= self._blend(dt, keep=True)
             return
+        # low-passed: with dropouts, latency and noise the per-sample direction jitters,
+        # and a robot that may not reverse turns a jittered final heading into a loop
         new = math.atan2(vy, vx)
+        self._moving = True
+        self._trail.append((self.t or 0.0, float(self.x[0]), float(self.x[1])))
+        while self._trail and self._trail[0][0] < (self.t or 0.0) - self.p.stop_window:
+            self._trail.popleft()
         rate = wrap(new - self.heading) / dt
         a = self._blend(dt, keep=False)
         self.turn_rate += a * (rate - self.turn_rate)
@@ -146,6 +179,6 @@ class PersonEstimator:
             raise RuntimeError("no person measurement yet")
         dt = 0.0 if t is None else min(max(t - self.t, 0.0), self.p.max_predict)
         x, y, vx, vy = (float(v) for v in self.x)
-        moving = math.hypot(vx, vy) >= self.p.heading_speed
+        moving = math.hypot(vx, vy) >= self._hold_below()
         w = self.turn_rate if moving else 0.0
         return PersonState(x + vx * dt, y + vy * dt, wrap(self.heading + w * dt), vx, vy, w)

@@ -9,12 +9,14 @@ due at the current time, as the chosen source would produce them:
 * ``vicon``: motion capture, pose in the odom/world frame, sub-centimetre noise, ~100 Hz.
 
 Faults (issue 5): random dropouts, bursts of dropouts, a scheduled blackout, latency and
-jitter, extra noise, a range limit, wheel slip and bias, and odometry that dies.
+jitter, extra noise, a range limit, a one-sample glitch, wheel slip and bias, a delayed
+base (commands reach the wheels late) and odometry that dies.
 The beacon's yaw is deliberately NOT the walking direction (it sits in a pocket).
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import heapq
 import math
@@ -64,6 +66,7 @@ class WorldParams:
     wheel_bias_right: float = param(0.0, "relative speed error of the right wheel", "", -0.5, 0.5)
     wheel_bias_left: float = param(0.0, "relative speed error of the left wheel", "", -0.5, 0.5)
     odom_dead_after: float = param(-1.0, "odometry stops at this time (negative = never)", "s", -1.0, 1e6)
+    base_delay: float = param(0.0, "commands reach the wheels this late (a delayed base)", "s", 0.0, 5.0)
     seed: int = param(0, "random seed of noise and faults")
 
 
@@ -98,6 +101,9 @@ class SimWorld:
         self._next_sample = 0.0
         self._burst_until = -1.0
         self._queue: list[PoseSample] = []
+        # a delayed base: commands wait here for base_delay (whole steps), the base starts still
+        self._cmds: collections.deque[tuple[float, float]] = collections.deque(
+            [(0.0, 0.0)] * int(round(world.base_delay * world.step_hz)))
 
     @property
     def t(self) -> float:
@@ -116,6 +122,9 @@ class SimWorld:
         return dead < 0.0 or self.t < dead
 
     def step(self, v: float, w: float) -> None:
+        if self._cmds:
+            self._cmds.append((v, w))
+            v, w = self._cmds.popleft()
         self.base.step(v, w, self.dt)
         self.k += 1
         self.person = self.person_model.state(self.t)

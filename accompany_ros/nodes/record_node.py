@@ -154,14 +154,17 @@ class RecordNode(Node):
             raise KeyboardInterrupt  # --duration reached: stop like on SIGINT
         storage = self.writer.storage
         if self.dirty and storage is not None:
-            # rosbags closes a chunk only at 1 MiB; close it now so it reaches the disk
-            close_chunk = getattr(storage, "close_chunk", None)
-            chunk = getattr(storage, "chunk", None)
-            if close_chunk is not None and chunk is not None and chunk.bio.tell():
-                close_chunk()
-            bio = getattr(storage, "bio", None)
-            if bio is not None:
-                bio.flush()
+            try:
+                # rosbags closes a chunk only at 1 MiB; close it now so it reaches the disk
+                close_chunk = getattr(storage, "close_chunk", None)
+                chunk = getattr(storage, "chunk", None)
+                if close_chunk is not None and chunk is not None and chunk.bio.tell():
+                    close_chunk()
+                bio = getattr(storage, "bio", None)
+                if bio is not None:
+                    bio.flush()
+            except OSError as err:  # a full disk shows here: one clear error, not a silent gap
+                raise StartError(f"writing {self.path} failed: {err}") from err
             self.dirty = False
 
     def close(self) -> None:

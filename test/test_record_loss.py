@@ -1,0 +1,105 @@
+"""The recorder loses nothing: SIGKILL mid-run keeps all but the last flush period, an
+unwritable folder is one line at start, and 10x the demo's rates are recorded in full."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from rosbags.highlevel import AnyReader
+
+from accompany_ros.evaluate.repair import repair
+
+BIN = Path(sys.executable).parent
+FLUSH = 0.5  # s, the recorder's default flush period
+#: a message older than this at the kill must be in the bag (flush period + DDS and scheduling slack)
+LOSS_BOUND = FLUSH + 0.5
+
+
+def _env(offset: int) -> dict[str, str]:
+    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "ROS_DOMAIN_ID": str(101 + (os.getpid() * 3 + offset) % 90)}
+
+
+def _record(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([str(BIN / "record"), "--output", str(bag)], env=env, stdout=log.open("wb"),
+                            stderr=subprocess.STDOUT)
+
+
+def _publisher(env: dict[str, str], log: Path, duration: float, factor: float) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-m", "accompany_ros.nodes.load_pub", "--factor", str(factor),
+                             "--duration", str(duration), "--log", str(log)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _sequence(topic: str, msg: Any) -> int:
+    if topic == "/cmd_vel":
+        return int(msg.linear.y)
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _recorded(bag: Path) -> dict[str, set[int]]:
+    out: dict[str, set[int]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            out.setdefault(conn.topic, set()).add(_sequence(conn.topic, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
+    env = _env(0)
+    bag = tmp_path / "bag"
+    rec = _record(bag, env, tmp_path / "record.log")
+    pub = _publisher(env, tmp_path / "pub.json", duration=6.0, factor=1.0)
+    time.sleep(random.uniform(3.0, 5.0))  # a random moment while messages flow
+    t_kill = time.time()
+    rec.send_signal(signal.SIGKILL)
+    rec.wait(10)
+    pub.wait(30)
+    log = json.loads((tmp_path / "pub.json").read_text())
+    lines = repair(bag)  # a killed bag has no summary and no metadata.yaml
+    assert any("recovered" in ln for ln in lines), lines
+    got = _recorded(bag)
+    report = {}
+    for topic, marks in log["marks"].items():
+        # messages published at least LOSS_BOUND before the kill: all must be there
+        old = [k for k, t in marks if t < t_kill - LOSS_BOUND]
+        assert old, (topic, marks)
+        must = set(range(0, max(old) + 1))
+        missing = must - got.get(topic, set())
+        report[topic] = (len(must), len(got.get(topic, set())), len(missing))
+        assert not missing, (topic, sorted(missing)[:10], report)
+    print("sigkill (must, recorded, missing):", report)
+
+
+def test_unwritable_folder_is_one_line_at_start(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    for target in (blocker / "bag", Path("/proc/accompany_bag")):  # tests run as root: permissions do not stop it
+        r = subprocess.run([str(BIN / "record"), "--output", str(target)], env=_env(1), capture_output=True,
+                           text=True, timeout=30)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"record: cannot create bag {target}"), r
+
+
+def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
+    env = _env(2)
+    bag = tmp_path / "bag"
+    rec = _record(bag, env, tmp_path / "record.log")
+    pub = _publisher(env, tmp_path / "pub.json", duration=4.0, factor=10.0)
+    pub.wait(60)
+    time.sleep(1.0)
+    rec.send_signal(signal.SIGINT)
+    rec.wait(20)
+    log = json.loads((tmp_path / "pub.json").read_text())
+    got = _recorded(bag)
+    counts = {t: (n, len(got.get(t, set()))) for t, n in log["counts"].items()}
+    print("published, recorded at 10x:", counts)
+    assert all(n == m for n, m in counts.values()), counts

@@ -1,0 +1,144 @@
+"""Process-graph tests of the controller's watchdogs, glitch gate, safety limiter and
+run-time parameter validation (real ``sim``, ``controller`` and ``record`` processes)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from accompany_ros.avoidance import clearance
+from accompany_ros.demo import read_bag, run_graph
+from accompany_ros.params import ControllerConfig, config_dir
+from accompany_ros.safety import SafetyParams
+
+CFG = ControllerConfig()
+SCENARIOS = Path(__file__).parents[1] / "config" / "scenarios"
+BIN = Path(sys.executable).parent
+_n = iter(range(1000))
+
+
+def _domain() -> int:
+    return 1 + (os.getpid() * 11 + 97 + next(_n)) % 200
+
+
+def _cmd_stream(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(t, (v, w)) of every stamped /cmd_vel, also after /odom stopped."""
+    from rosbags.highlevel import AnyReader
+
+    by_stamp: dict[int, tuple[float, float]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic == "/cmd_vel"]):
+            m = reader.deserialize(raw, conn.msgtype)
+            # first per stamp: the zero sent on shutdown repeats the last one
+            by_stamp.setdefault(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                                (m.twist.linear.x, m.twist.angular.z))
+    keys = sorted(by_stamp)
+    return np.array(keys) * 1e-9, np.array([by_stamp[k] for k in keys])
+
+
+def test_odometry_stops_then_the_robot_stops(tmp_path: Path) -> None:
+    dead = 6.0
+    r = run_graph("straight_left", tmp_path, source="vicon", domain_id=_domain(),
+                  sim={"odom_dead_after": dead, "lockstep_timeout": 0.2})
+    assert "Traceback" not in "".join(r.logs.values())
+    t, cmd = _cmd_stream(r.bag)
+    lim = CFG.limits
+    acc = np.abs(np.diff(cmd, axis=0)) / np.diff(t)[:, None]
+    assert acc[:, 0].max() <= lim.a_max + 1e-6 and acc[:, 1].max() <= lim.dw_max + 1e-6
+    assert np.abs(cmd[t < dead, 0]).max() > 0.5  # it was walking along
+    stopped = t > dead + 0.3 + lim.v_max / 1.0 + 0.2  # odom_timeout + ramp at stop_a + margin
+    assert stopped.sum() > 50 and np.abs(cmd[stopped]).max() < 1e-9
+    assert "odom_lost" in r.logs["controller"]
+
+
+def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
+    runs = {}
+    for name, sim in (("clean", {}), ("glitch", {"glitch_at": 8.0, "glitch_size": 2.0})):
+        r = run_graph("straight_left", tmp_path / name, source="vicon", domain_id=_domain(), sim={"seed": 3, **sim})
+        assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
+        runs[name] = read_bag(r.bag, CFG.obstacle_radius)
+    a, b = runs["clean"], runs["glitch"]
+    n = min(len(a.t), len(b.t))
+    # same seed, same noise: only the glitch sample differs, and the gate refuses it
+    dv = np.abs(a.cmd[:n] - b.cmd[:n]).max(axis=0)
+    assert dv[0] < 0.02 and dv[1] < 0.05, dv
+    ra = np.hypot(*(a.robot[:n, :2] - b.robot[:n, :2]).T)
+    assert ra.max() < 0.02
+
+
+@pytest.mark.parametrize("method,avoidance", [("admittance", "apf"), ("pid", "vsm")])
+def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: str, avoidance: str) -> None:
+    sc = yaml.safe_load((SCENARIOS / "straight_left.yaml").read_text())
+    post = [9.0, 1.0, 0.3]  # on the robot's path, 1 m left of the person
+    sc.update(duration=18.0, obstacles=[post])
+    f = tmp_path / "post.yaml"
+    f.write_text(yaml.safe_dump(sc))
+    r = run_graph(str(f), tmp_path / "run", source="vicon", domain_id=_domain(),
+                  controller={"method": method, "avoidance": avoidance})
+    assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
+    data = read_bag(r.bag, CFG.obstacle_radius)
+    rho = np.hypot(*(data.robot[:, :2] - data.person[:, :2]).T)
+    clear = clearance(data.robot[:, :2], np.array([post]), CFG.robot_radius)
+    p = SafetyParams()
+    assert rho[data.t > 1.0].min() >= p.person_min and clear.min() >= p.obstacle_min, (rho.min(), clear.min())
+    lim = CFG.limits
+    acc = np.abs(np.diff(data.cmd, axis=0)) / np.diff(data.t)[:, None]
+    assert acc[:, 0].max() <= lim.a_max + 1e-6 and acc[:, 1].max() <= lim.dw_max + 1e-6
+    assert data.cmd[:, 0].max() <= lim.v_max + 1e-9 and np.abs(data.cmd[:, 1]).max() <= lim.w_max + 1e-9
+
+
+def test_a_rejected_change_leaves_the_controller_untouched_and_says_why() -> None:
+    import rclpy
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    domain = _domain()
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
+    proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("param_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+
+    def call(client: object, req: object) -> object:
+        fut = client.call_async(req)  # type: ignore[attr-defined]
+        end = time.monotonic() + 10.0
+        while not fut.done() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert fut.done()
+        return fut.result()
+
+    try:
+        setp = node.create_client(SetParameters, "/controller/set_parameters")
+        getp = node.create_client(GetParameters, "/controller/get_parameters")
+        assert setp.wait_for_service(timeout_sec=15.0) and getp.wait_for_service(timeout_sec=5.0)
+        cases = [("intimate_radius", 1.2, "intimate zone"), ("rho_d", 0.4, "out of range"), ("method", "teleport", "method"),
+                 ("safety.person_min", 9.0, ""), ("admittance.k_xy", -1.0, "")]
+        for name, value, why in cases:
+            req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            res = call(setp, req).results[0]  # type: ignore[attr-defined]
+            assert not res.successful and res.reason, (name, res)
+            assert why in res.reason, res.reason
+        got = call(getp, GetParameters.Request(names=["rho_d", "method", "safety.person_min", "intimate_radius"]))
+        vals = [v.double_value if v.type == 3 else v.string_value for v in got.values]  # type: ignore[attr-defined]
+        assert vals == [1.0, "admittance", 0.45, 0.45]
+        ok = SetParameters.Request(parameters=[Parameter("rho_d", value=1.2).to_parameter_msg()])
+        assert call(setp, ok).results[0].successful  # type: ignore[attr-defined]
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        out, _ = proc.communicate(timeout=15)
+    assert proc.returncode == 0 and "Traceback" not in out, out
+    assert "parameters applied: rho_d" in out and out.count("parameters applied") == 1, out

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -192,6 +193,9 @@ def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress
             "p_fail": p_fail(vs), "collisions": sum(v.collision for v in vs),
             "not_returned": sum((not v.returned) and not v.collision for v in vs),
             "paper_p_fail": PAPER_PFAIL.get(m), "paper_placements_p_fail": p_fail(pv),
+            "median_return_s": float(np.nanmedian([v.t_return for v in vs])) if any(
+                math.isfinite(v.t_return) for v in vs) else None,
+            "returned_within_10s": sum(v.t_return <= 10.0 and not v.collision for v in vs),
         }
     for i, (orig, snapped) in enumerate(zip(PAPER_PLACEMENTS, paper, strict=False)):
         row: dict[str, Any] = {"paper": list(orig), "mapped": [round(snapped[0], 3), round(snapped[1], 3)]}
@@ -217,10 +221,13 @@ def _fmt_table3(res: dict[str, Any]) -> str:
 
 def _fmt_table4(res: dict[str, Any]) -> str:
     lines = [f"Table 4: {res['trials']} random placements (seed {res['seed']}), admittance following",
-             f"{'method':6} {'P_fail':>7} {'collide':>8} {'no return':>10} {'paper':>6} {'paper 10':>9}"]
+             f"{'method':6} {'P_fail':>7} {'collide':>8} {'no return':>10} {'paper':>6} {'paper 10':>9} "
+             f"{'median return s':>16} {'back in 10 s':>13}"]
     for m, r in res["methods"].items():
         paper = "-" if r["paper_p_fail"] is None else f"{r['paper_p_fail']:.0%}"
-        lines.append(f"{m:6} {r['p_fail']:7.1%} {r['collisions']:8d} {r['not_returned']:10d} {paper:>6} {r['paper_placements_p_fail']:9.0%}")
+        med = "-" if r["median_return_s"] is None else f"{r['median_return_s']:.1f}"
+        lines.append(f"{m:6} {r['p_fail']:7.1%} {r['collisions']:8d} {r['not_returned']:10d} {paper:>6} "
+                     f"{r['paper_placements_p_fail']:9.0%} {med:>16} {r['returned_within_10s']:13d}")
     lines.append("paper's placements (mapped onto our figure-8):")
     for row in res["paper_placements"]:
         verdicts = " ".join(f"{m}={row[m]}" for m in TABLE4_METHODS)

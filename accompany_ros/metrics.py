@@ -200,6 +200,7 @@ class TrialVerdict:
     returned: bool
     min_clearance: float
     t_closest: float
+    t_return: float  # s from the closest approach to the start of the held return, nan if never
 
 
 def trial_verdict(t: Array, robot: Array, person: Array, side: str, rho_d: float,
@@ -210,11 +211,11 @@ def trial_verdict(t: Array, robot: Array, person: Array, side: str, rho_d: float
     collision = bool(clear[i] < 0.0)
     err = errors(robot, person, side, rho_d)
     ok = (np.abs(err[:, 0]) <= RETURN_TOL[0]) & (np.abs(err[:, 1]) <= RETURN_TOL[1])
-    after = (t >= t[i]) & (t <= t[i] + RETURN_TIME + RETURN_HOLD)
-    idx = np.flatnonzero(after)
+    idx = np.flatnonzero(t >= t[i])
     k = _held(t[idx], ok[idx], RETURN_HOLD) if len(idx) else None
-    returned = k is not None and t[idx][k] - t[i] <= RETURN_TIME
-    return TrialVerdict(collision or not returned, collision, returned, float(clear[i]), float(t[i] - t[0]))
+    t_return = float(t[idx][k] - t[i]) if k is not None else math.nan
+    returned = t_return <= RETURN_TIME  # False for nan
+    return TrialVerdict(collision or not returned, collision, returned, float(clear[i]), float(t[i] - t[0]), t_return)
 
 
 def p_fail(verdicts: list[TrialVerdict]) -> float:

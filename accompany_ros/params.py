@@ -120,7 +120,7 @@ class APFParams:
     """Khatib artificial potential field avoidance baseline."""
 
     eta: float = param(0.4, "repulsive gain eta", "m^3/s", 0.0, 100.0)
-    d0: float = param(0.6, "influence distance d0, edge to edge", "m", 0.0, 10.0)
+    d0: float = param(1.5, "influence distance d0, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the repulsion on v (heading component)", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the repulsion on w (normal component)", "rad/m", 0.0, 100.0)
 
@@ -130,7 +130,7 @@ class VSMAvoidParams:
     """Virtual springs normal to the obstacle edge (Yao et al., Robot 2021)."""
 
     k_spring: float = param(3.0, "spring stiffness", "1/s", 0.0, 100.0)
-    d_s: float = param(0.6, "spring rest length, edge to edge", "m", 0.0, 10.0)
+    d_s: float = param(1.5, "spring rest length, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the spring force on v", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the spring force on w", "rad/m", 0.0, 100.0)
 

@@ -48,11 +48,11 @@ controller:
       d_s: 1.5  # m, influence distance, edge to edge (retuned; paper 0.6)
     apf:
       eta: 0.4  # m^3/s, repulsive gain eta
-      d0: 0.6  # m, influence distance d0, edge to edge
+      d0: 1.5  # m, influence distance d0, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the repulsion on v (heading component)
       k_w: 4.0  # rad/m, share of the repulsion on w (normal component)
     vsm_avoid:
       k_spring: 3.0  # 1/s, spring stiffness
-      d_s: 0.6  # m, spring rest length, edge to edge
+      d_s: 1.5  # m, spring rest length, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the spring force on v
       k_w: 4.0  # rad/m, share of the spring force on w

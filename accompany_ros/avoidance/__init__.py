@@ -42,30 +42,31 @@ def clearance(robot_xy: NDArray[np.float64], obstacles: NDArray[np.float64], rob
 
 
 def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
-                 margin: float, sides: dict[int, int] | None = None) -> Pose:
+                 margin: float, sides: dict[int, tuple[float, float]] | None = None) -> Pose:
     """Move a pose-loop target that lies inside an obstacle inflated by the robot radius and
     ``margin`` out to that boundary, so the pose loop never pulls the robot into the obstacle
     the avoidance term is steering it around (the two would otherwise fight: a local minimum).
 
-    Without a side the target moves radially out (toward the robot if it sits on the centre);
-    with ``sides[i]`` (+1: the robot passes obstacle i on its left as seen from the robot,
-    -1: on its right) it moves to the boundary point on that side of the robot-obstacle line,
-    so target and avoidance agree on the way round."""
+    Without a side the target moves radially out (toward the robot if it sits on the centre).
+    ``sides[i]`` is a world-frame unit vector from obstacle i toward the side the robot has
+    committed to pass on: a target on the other half plane is mirrored onto it before it
+    is moved out, so target and avoidance agree on the way round even after the robot has
+    gone past."""
     x, y = target.x, target.y
     for i, (ox, oy, r) in enumerate(obstacles):
         keep = float(r) + robot_radius + margin
         dx, dy = x - float(ox), y - float(oy)
-        dist = math.hypot(dx, dy)
-        if dist >= keep:
+        if math.hypot(dx, dy) >= keep:
             continue
         side = (sides or {}).get(i)
         if side is not None:
-            ax, ay = float(ox) - robot.x, float(oy) - robot.y
-            n = max(math.hypot(ax, ay), 1e-9)
-            dx, dy = -ay / n * side, ax / n * side  # left normal of the robot->obstacle line, times side
-            dist = 1.0
-        elif dist < 1e-3:
+            along = dx * side[0] + dy * side[1]
+            if along < 0.0:  # mirror onto the committed half plane
+                dx, dy = dx - 2.0 * along * side[0], dy - 2.0 * along * side[1]
+            if math.hypot(dx, dy) < 1e-3:
+                dx, dy = side
+        elif math.hypot(dx, dy) < 1e-3:
             dx, dy = robot.x - float(ox), robot.y - float(oy)
-            dist = max(math.hypot(dx, dy), 1e-9)
+        dist = max(math.hypot(dx, dy), 1e-9)
         x, y = float(ox) + dx / dist * keep, float(oy) + dy / dist * keep
     return Pose(x, y, target.th)

@@ -61,16 +61,17 @@ class BDAvoider:
 
     def __init__(self, params: BDParams) -> None:
         self.p = params
-        self._sides: list[tuple[float, float, int]] = []  # (x, y, side the robot passes on)
+        # (x, y, side the robot passes on, world unit vector from the obstacle toward that side)
+        self._sides: list[tuple[float, float, int, float, float]] = []
 
     def reset(self) -> None:
         self._sides = []
 
     def _side(self, ox: float, oy: float, phi: float, robot: Pose, person_xy: tuple[float, float] | None,
-              r: float, robot_radius: float) -> int:
-        for x, y, side in self._sides:
-            if math.hypot(x - ox, y - oy) < SAME_OBSTACLE:
-                return side
+              r: float, robot_radius: float) -> tuple[float, float, int, float, float]:
+        for entry in self._sides:
+            if math.hypot(entry[0] - ox, entry[1] - oy) < SAME_OBSTACLE:
+                return entry
         side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
         if person_xy is not None:
             # the person walks alongside, roughly parallel to the robot's heading: the gap is
@@ -83,19 +84,24 @@ class BDAvoider:
                 dx, dy = person_xy[0] - robot.x, person_xy[1] - robot.y
                 person_on_left = -math.sin(robot.th) * dx + math.cos(robot.th) * dy > 0.0
                 side = RIGHT if person_on_left else LEFT
-        self._sides.append((ox, oy, side))
-        return side
+        ax, ay = ox - robot.x, oy - robot.y
+        n = max(math.hypot(ax, ay), 1e-9)
+        # LEFT: the robot ends up left of its line to the obstacle (left normal), RIGHT: right
+        entry = (ox, oy, side, -side * ay / n, side * ax / n)
+        self._sides.append(entry)
+        return entry
 
     def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
                  person_xy: tuple[float, float] | None = None) -> tuple[float, float]:
         p = self.p
         w = 0.0
-        active: list[tuple[float, float, int]] = []
+        active: list[tuple[float, float, int, float, float]] = []
         for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
             if d > p.d_s:
                 continue
-            side = self._side(float(ox), float(oy), phi, robot, person_xy, float(r), robot_radius)
-            active.append((float(ox), float(oy), side))
+            entry = self._side(float(ox), float(oy), phi, robot, person_xy, float(r), robot_radius)
+            active.append(entry)
+            side = entry[2]
             if not on_course(d, phi, float(r), robot_radius):
                 continue
             centre = d + float(r) + robot_radius
@@ -105,11 +111,11 @@ class BDAvoider:
         self._sides = active
         return 0.0, w
 
-    def sides(self, obstacles: NDArray[np.float64]) -> dict[int, int]:
-        """Committed passing side per obstacle row (+1 left, -1 right), for the target shaping."""
-        out: dict[int, int] = {}
+    def sides(self, obstacles: NDArray[np.float64]) -> dict[int, tuple[float, float]]:
+        """World unit vector toward the committed passing side per obstacle row."""
+        out: dict[int, tuple[float, float]] = {}
         for i, (ox, oy, _) in enumerate(obstacles):
-            for x, y, side in self._sides:
+            for x, y, _side, nx, ny in self._sides:
                 if math.hypot(x - float(ox), y - float(oy)) < SAME_OBSTACLE:
-                    out[i] = side
+                    out[i] = (nx, ny)
         return out

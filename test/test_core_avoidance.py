@@ -1,0 +1,74 @@
+"""Obstacle avoidance behaviour (no ROS)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from accompany_ros.accompany import Pose
+from accompany_ros.avoidance import clear_target
+from accompany_ros.avoidance.apf import apf_term
+from accompany_ros.avoidance.bd import BDAvoider
+from accompany_ros.avoidance.vsm import vsm_term
+from accompany_ros.bench import OBSTACLE_RADIUS, default_config, figure8_scenario, snap_paper_placements
+from accompany_ros.metrics import trial_verdict
+from accompany_ros.params import APFParams, BDParams, VSMAvoidParams
+from accompany_ros.scenario import run
+
+ROBOT = Pose(0.0, 0.0, 0.0)
+
+
+def test_bd_turns_away_and_ignores_what_is_behind_or_beside() -> None:
+    bd = BDAvoider(BDParams())
+    _, w_left = bd(ROBOT, np.array([[1.5, 0.3, 0.3]]), 0.3)  # ahead, slightly left: turn right
+    bd.reset()
+    _, w_right = bd(ROBOT, np.array([[1.5, -0.3, 0.3]]), 0.3)
+    assert w_left < 0.0 < w_right
+    bd.reset()
+    assert bd(ROBOT, np.array([[-1.0, 0.0, 0.3]]), 0.3) == (0.0, 0.0), "behind"
+    bd.reset()
+    assert bd(ROBOT, np.array([[0.5, 1.6, 0.3]]), 0.3) == (0.0, 0.0), "beside, off the robot's course"
+    bd.reset()
+    assert bd(ROBOT, np.array([[4.0, 0.0, 0.3]]), 0.3) == (0.0, 0.0), "beyond d_s"
+
+
+def test_bd_passes_on_the_side_away_from_the_person_and_keeps_it() -> None:
+    bd = BDAvoider(BDParams())
+    person = (1.5, -1.0)  # on the robot's right, too close to the post to pass between
+    _, w = bd(ROBOT, np.array([[1.5, -0.05, 0.3]]), 0.3, person)
+    assert w > 0.0, "turn left, away from the person, although the post is slightly right"
+    # the side stays committed as the bearing changes sign while passing
+    _, w2 = bd(Pose(0.5, 0.2, 0.4), np.array([[1.5, -0.05, 0.3]]), 0.3, person)
+    assert w2 >= 0.0
+
+
+def test_apf_and_vsm_push_away() -> None:
+    obs = np.array([[0.9, 0.2, 0.3]])
+    for dv, dw in (apf_term(ROBOT, obs, 0.3, APFParams()), vsm_term(ROBOT, obs, 0.3, VSMAvoidParams())):
+        assert dv < 0.0 and dw < 0.0, "slow down and turn right, away from a post ahead-left"
+
+
+def test_clear_target_leaves_the_inflated_obstacle_on_the_committed_side() -> None:
+    obs = np.array([[2.0, 0.0, 0.3]])
+    keep = 0.3 + 0.3 + 0.3
+    inside = Pose(2.1, 0.0, 0.0)
+    radial = clear_target(inside, ROBOT, obs, 0.3, 0.3)
+    assert abs(math.hypot(radial.x - 2.0, radial.y) - keep) < 1e-9
+    right_of_line = Pose(2.1, -0.2, 0.0)
+    left = clear_target(right_of_line, ROBOT, obs, 0.3, 0.3, {0: (0.0, 1.0)})
+    assert left.y > 0.0 and abs(math.hypot(left.x - 2.0, left.y) - keep) < 1e-9, "mirrored onto the left"
+    assert clear_target(right_of_line, ROBOT, obs, 0.3, 0.3).y < 0.0, "radial without a side"
+    outside = Pose(2.0, 1.5, 0.3)
+    assert clear_target(outside, ROBOT, obs, 0.3, 0.3) == outside
+
+
+def test_bd_never_collides_on_the_paper_placements() -> None:
+    cfg = dataclasses.replace(default_config(), avoidance="bd")
+    for x, y in snap_paper_placements(cfg):
+        obs = np.array([[x, y, OBSTACLE_RADIUS]])
+        log = run(figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs), cfg, accel_limit=True)
+        v = trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius)
+        assert not v.collision, (x, y, v.min_clearance)
+        assert log.metrics().min_person_distance > 0.45, (x, y)

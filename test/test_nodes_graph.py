@@ -27,7 +27,6 @@ CFG = ControllerConfig()
 TOL_RHO_RMS = 0.03
 TOL_T_CONVERGE = 2.0
 TOL_T_UC = 0.5
-AMFITRACK_T_UC = 0.5  # s, see test_converges_to_the_side
 
 
 def domain_id() -> int:
@@ -72,10 +71,10 @@ def test_converges_to_the_side(runs: dict[tuple[str, str], tuple[GraphRun, BagDa
     assert m.e_rms["rho"] < 0.1 and m.e_rms["alpha"] < 0.2, m.to_dict()
     e = errors(data.robot, data.person, side, CFG.rho_d)
     assert abs(float(np.median(e[data.t > m.t_converge, 1]))) < 0.1  # on the requested side
-    # KNOWN GAP: with AmfiTrack's range-dependent noise the estimated walking direction is
-    # noisy enough that the robot can leave the band for a few tenths of a second
-    # (seen 0.28 s once in ~5 runs); VICON holds the strict T_uc == 0.
-    assert t_uc_after(data, m.t_converge) <= (0.0 if source == "vicon" else AMFITRACK_T_UC)
+    # both sources hold the strict T_uc == 0 since the inner-loop retune (kpv 5, kdv 0.5,
+    # kpw 5, kdw 0.5) and the estimator's uncertainty-aware heading hold (0 s in 6 of 6
+    # AmfiTrack runs, earlier up to 0.28 s)
+    assert t_uc_after(data, m.t_converge) == 0.0
     assert m.collisions == 0
 
 

@@ -102,3 +102,11 @@ def test_every_method_keeps_the_minima_on_the_paper_placements() -> None:
     # never inside the intimate zone, never touching an obstacle (the hard minimum kept)
     bad = {k: v for k, v in worst.items() if v[0] < SAFETY.person_min or v[1] < SAFETY.obstacle_min}
     assert not bad, bad
+
+
+def test_shipped_yaml_carries_the_safety_defaults() -> None:
+    from accompany_ros.params import build, config_dir, read_ros_params
+
+    flat = read_ros_params(config_dir() / "controller.yaml", "controller")
+    got = build(SafetyParams, {k[len("safety."):]: v for k, v in flat.items() if k.startswith("safety.")})
+    assert got == SafetyParams() and sum(k.startswith("safety.") for k in flat) == len(dataclasses.fields(SafetyParams))

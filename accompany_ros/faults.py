@@ -346,7 +346,12 @@ def run_soak(args: argparse.Namespace) -> int:
     if args.sim_seconds <= 0.0 or args.rate_factor < 0.0:
         raise FaultsError("--sim-seconds must be positive and --rate-factor >= 0")
     out = args.out or Path("runs") / datetime.datetime.now().strftime("soak_%Y%m%d_%H%M%S")
-    res = soak(args.sim_seconds, out, args.rate_factor)
+    from .demo import DemoError
+
+    try:
+        res = soak(args.sim_seconds, out, args.rate_factor)
+    except (DemoError, OSError) as err:  # one line from the CLI, not a traceback
+        raise FaultsError(str(err)) from err
     if args.json:
         print(json.dumps(res))
     else:

@@ -42,6 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--rate", type=float, default=100.0, help="person pose input rate (Hz)")
     bl.add_argument("--duration", type=float, default=10.0, help="measured seconds")
     bl.add_argument("--json", action="store_true", help="print one JSON object")
+    from . import faults
+
+    bf = bsub.add_parser("faults", help="fault sweep: dropout, latency and noise against the clean run")
+    faults.add_faults_arguments(bf)
+    bs = bsub.add_parser("soak", help="long run of the full graph: memory growth and dropped control cycles")
+    faults.add_soak_arguments(bs)
     dm = sub.add_parser("demo", help="the full ROS graph on the figure-8 with obstacles, recorded and evaluated")
     demo.add_demo_arguments(dm)
     dm.set_defaults(func=demo.run_demo)

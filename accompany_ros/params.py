@@ -148,7 +148,7 @@ class ControllerConfig:
     robot_radius: float = param(0.3, "robot footprint radius", "m", 0.0, 2.0)
     obstacle_radius: float = param(0.3, "radius of point obstacles (PoseArray)", "m", 0.0, 5.0)
     target_margin: float = param(
-        0.15, "keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)",
+        0.25, "keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)",
         "m", 0.0, 5.0)
     admittance: AdmittanceParams = dataclasses.field(default_factory=AdmittanceParams)
     inner: InnerLoopParams = dataclasses.field(default_factory=InnerLoopParams)

@@ -11,7 +11,7 @@ controller:
     intimate_radius: 0.45  # m, intimate zone radius (rho_d must exceed it)
     robot_radius: 0.3  # m, robot footprint radius
     obstacle_radius: 0.3  # m, radius of point obstacles (PoseArray)
-    target_margin: 0.15  # m, keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)
+    target_margin: 0.25  # m, keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)
     admittance:
       m_xy: 1.0  # kg, virtual mass i on x and y (retuned; paper 0.01)
       b_xy: 2.0  # N s/m, virtual damping b on x and y (retuned; paper 0.05)

@@ -41,7 +41,7 @@ from ..params import BDParams
 from . import relative
 
 #: free space beyond contact that still counts as "on the robot's way", m
-COURSE_MARGIN = 0.4
+COURSE_MARGIN = 0.3
 #: footprint radius of the accompanied person, m
 PERSON_RADIUS = 0.3
 #: an obstacle seen within this distance of a remembered one is the same obstacle, m

@@ -341,7 +341,12 @@ def _obstacles(obs: ObstacleStream | None, robot: _Clean, t0: int, opts: EvalOpt
             pts.append(xy[np.all(np.isfinite(xy), axis=1)])
         if pts:
             allp = np.concatenate(pts)
-            cells = np.unique(np.round(allp / OBSTACLE_MERGE), axis=0) * OBSTACLE_MERGE
+            # one obstacle per grid cell, at the mean of the centres that fell into it (the
+            # cell is only the key: snapping would shift every clearance by up to 2.5 cm)
+            keys, inverse = np.unique(np.round(allp / OBSTACLE_MERGE), axis=0, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            counts = np.bincount(inverse, minlength=len(keys)).astype(float)
+            cells = np.column_stack([np.bincount(inverse, allp[:, i], len(keys)) / counts for i in (0, 1)])
             if len(cells) > MANY_OBSTACLES:
                 res.notes.append(f"{obs.topic}: {len(cells)} distinct obstacle centres (moving obstacles?); "
                                  "all are kept as static, so clearances are conservative")

@@ -58,7 +58,12 @@ def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     rec = _record(bag, env, tmp_path / "record.log")
     pub = _publisher(env, tmp_path / "pub.json", duration=6.0, factor=1.0)
-    time.sleep(random.uniform(3.0, 5.0))  # a random moment while messages flow
+    started = tmp_path / "pub.json.started"
+    end = time.monotonic() + 30.0
+    while not started.exists() and time.monotonic() < end:  # discovery is slow on a loaded machine
+        time.sleep(0.05)
+    assert started.exists(), "publisher never started"
+    time.sleep(random.uniform(2.0, 4.0))  # a random moment while messages flow
     t_kill = time.time()
     rec.send_signal(signal.SIGKILL)
     rec.wait(10)

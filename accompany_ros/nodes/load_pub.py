@@ -84,6 +84,8 @@ def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     end = time.monotonic() + node.opts.wait
     while time.monotonic() < end and any(node.count_subscribers(t) == 0 for t in node.rates):
         executor.spin_once(timeout_sec=0.05)
+    if node.opts.log:  # tells a test the moment publishing starts
+        Path(node.opts.log + ".started").write_text(str(time.time()))
     t0 = time.monotonic()
     while (elapsed := time.monotonic() - t0) < node.opts.duration:
         node.publish_due(elapsed)

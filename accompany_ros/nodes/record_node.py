@@ -44,6 +44,9 @@ DEFAULT_TOPICS = {
 #: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
 BEST_EFFORT_TOPICS = ("/human/pose", "/obstacles")
 DISCOVERY_POLL = 0.1  # s
+#: subscription queue: rides out a ~10 s stall of the recorder at 100 Hz (a 2 s stall lost 85 steps in
+#: the 2400 s soak with depth 100; the publishers' own depth 10 still bounds what a reliable stream keeps)
+RECORD_DEPTH = 1000
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -122,7 +125,7 @@ class RecordNode(Node):
     def _subscribe(self, topic: str, msgtype: str) -> None:
         best_effort = topic in BEST_EFFORT_TOPICS
         qos = QoSProfile(
-            history=QoSHistoryPolicy.KEEP_LAST, depth=100,
+            history=QoSHistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
             reliability=QoSReliabilityPolicy.BEST_EFFORT if best_effort else QoSReliabilityPolicy.RELIABLE,
             durability=QoSDurabilityPolicy.VOLATILE,
         )

@@ -11,6 +11,11 @@ left":
 
 The derivatives are finite differences passed through a first-order low-pass with time
 constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 Hz).
+A target less than HOLD_RADIUS behind the robot while the reference stands still (a
+person who has stopped, the robot or the estimate overshooting a little) is held rather
+than steered to: with no reverse allowed (v_min = 0) the PD would turn the robot round
+and drive a loop; it only aligns its heading (sigma, when enabled).
+
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
 pure PD needs to keep walking pace; it is part of the shared inner loop, so the
@@ -25,6 +30,11 @@ import math
 from .accompany import Pose
 from .geometry import to_body, wrap
 from .params import InnerLoopParams
+
+#: below this reference speed a target just behind the robot is held, not driven to, m/s
+HOLD_SPEED = 0.2
+#: "just behind": within this distance, m
+HOLD_RADIUS = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +76,10 @@ class InnerLoop:
         sigma = p.kpth * wrap(ref.th - robot.th) if sigma_on else 0.0
         v = p.kpv * e_x + p.kdv * de_x
         w = p.kpw * e_y + p.kdw * de_y + sigma
+        if e_x < 0.0 and math.hypot(e_x, e_y) < HOLD_RADIUS and math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED:
+            # a target a few cm behind a standing reference: a robot that may not reverse
+            # would turn round and drive a loop to reach it; hold and only align the heading
+            w = sigma
         if p.feedforward:
             v += ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
             w += ref_vel[2]

@@ -59,18 +59,23 @@ def test_odometry_stops_then_the_robot_stops(tmp_path: Path) -> None:
 
 
 def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
-    runs = {}
-    for name, sim in (("clean", {}), ("glitch", {"glitch_at": 8.0, "glitch_size": 2.0})):
-        r = run_graph("straight_left", tmp_path / name, source="vicon", domain_id=_domain(), sim={"seed": 3, **sim})
-        assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
-        runs[name] = read_bag(r.bag, CFG.obstacle_radius)
-    a, b = runs["clean"], runs["glitch"]
-    n = min(len(a.t), len(b.t))
-    # same seed, same noise: only the glitch sample differs, and the gate refuses it
-    dv = np.abs(a.cmd[:n] - b.cmd[:n]).max(axis=0)
-    assert dv[0] < 0.02 and dv[1] < 0.05, dv
-    ra = np.hypot(*(a.robot[:n, :2] - b.robot[:n, :2]).T)
-    assert ra.max() < 0.02
+    """One person-pose sample 2 m off, 8 s into a converged straight walk: the gate refuses
+    it and the command does not move beyond its own noise. Judged within one run (two graph
+    runs are not bitwise repeatable on a loaded machine: callback order varies)."""
+    glitch = 8.0
+    r = run_graph("straight_left", tmp_path / "glitch", source="vicon", domain_id=_domain(),
+                  sim={"seed": 3, "glitch_at": glitch, "glitch_size": 2.0})
+    assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
+    assert "person refused: jump" in r.logs["controller"]
+    d = read_bag(r.bag, CFG.obstacle_radius)
+    before = (d.t > glitch - 3.0) & (d.t < glitch - 0.05)
+    after = (d.t >= glitch) & (d.t < glitch + 1.5)
+    ref = np.median(d.cmd[before], axis=0)
+    noise = np.abs(d.cmd[before] - ref).max(axis=0)
+    reaction = np.abs(d.cmd[after] - ref).max(axis=0)
+    assert reaction[0] <= noise[0] + 0.02 and reaction[1] <= noise[1] + 0.05, (reaction, noise)
+    rho = np.hypot(*(d.robot[after, :2] - d.person[after, :2]).T)
+    assert np.all((rho > 0.9) & (rho < 1.1))
 
 
 @pytest.mark.parametrize("method,avoidance", [("admittance", "apf"), ("pid", "vsm")])

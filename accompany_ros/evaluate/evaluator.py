@@ -174,7 +174,9 @@ class _Clean:
 def _times(s: Stream, mode: str, notes: list[str]) -> tuple[NDArray[np.int64], str]:
     if mode == "log" or s.stamp_ns is None:
         return s.log_ns, "log"
-    if np.any(s.stamp_ns <= 0):
+    # a sim clock starts at 0, so one zero stamp at the start is a real stamp; a stream
+    # whose stamps are mostly zero (or negative) never set them
+    if np.any(s.stamp_ns < 0) or np.count_nonzero(s.stamp_ns == 0) > max(1, len(s.stamp_ns) // 100):
         if mode == "header":
             raise EvalError(f"{s.topic}: header stamps are not set (zero); use --time log")
         notes.append(f"{s.topic}: header stamps not set, used log time")

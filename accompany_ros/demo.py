@@ -14,7 +14,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import math
 import os
 import random
 import signal
@@ -29,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import yaw_from_quaternion
-from .metrics import COMFORT_BAND, Metrics, compute
+from .metrics import Metrics, compute
 from .params import ControllerConfig, ParameterError, config_dir, load_params_file
 from .scenario import Scenario
 
@@ -192,51 +191,6 @@ def bag_metrics(data: BagData, side: str, cfg: ControllerConfig) -> Metrics:
                    cfg.robot_radius, u_prev=(0.0, 0.0))
 
 
-def plot(data: BagData, side: str, cfg: ControllerConfig, out: Path) -> list[Path]:
-    """Top view and time series as PNGs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .metrics import errors
-
-    paths = []
-    fig, ax = plt.subplots(figsize=(7, 7))
-    ax.plot(data.person[:, 0], data.person[:, 1], "b-", label="person")
-    ax.plot(data.robot[:, 0], data.robot[:, 1], "r-", label="robot")
-    for x, y, r in data.obstacles:
-        ax.add_patch(plt.Circle((x, y), r, color="k", alpha=0.6))
-    a = np.linspace(0, 2 * math.pi, 60)
-    for i in range(0, len(data.t), max(len(data.t) // 12, 1)):
-        px, py = data.person[i, :2]
-        for rad in COMFORT_BAND:
-            ax.plot(px + rad * np.cos(a), py + rad * np.sin(a), color="orange", lw=0.5, alpha=0.6)
-        ax.plot([px, data.robot[i, 0]], [py, data.robot[i, 1]], "g:", lw=0.7)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.legend()
-    ax.set_title("top view (orange: comfort band 0.6 / 1.2 m)")
-    paths.append(out / "top_view.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-
-    err = errors(data.robot, data.person, side, cfg.rho_d)
-    fig, axs = plt.subplots(5, 1, figsize=(9, 10), sharex=True)
-    for axi, y, label in zip(axs, [err[:, 0] + cfg.rho_d, err[:, 1], err[:, 2], data.cmd[:, 0], data.cmd[:, 1]],
-                             ["rho [m]", "alpha - alpha_d [rad]", "beta [rad]", "v [m/s]", "w [rad/s]"], strict=True):
-        axi.plot(data.t, y)
-        axi.set_ylabel(label)
-        axi.grid(True)
-    axs[0].axhspan(*COMFORT_BAND, color="orange", alpha=0.15)
-    axs[-1].set_xlabel("t [s]")
-    paths.append(out / "time_series.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
-
-
 def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<timestamp>)")
@@ -263,11 +217,22 @@ def run_demo(args: argparse.Namespace) -> int:
     bad = {k: c for k, c in run.returncodes.items() if c not in (0, -signal.SIGINT)}
     if bad:
         raise DemoError(f"process(es) failed: {bad}; logs in {out}")
-    data = read_bag(run.bag, cfg.obstacle_radius)
-    m = bag_metrics(data, sc.side, cfg)
-    plots = plot(data, sc.side, cfg, out)
+    # the bag goes through the same evaluator a user would run on it (`accompany eval`),
+    # with the sim's ground-truth person pose, so the figures are the person's real walk
+    from .evaluate import report
+    from .evaluate.evaluator import EvalOptions, aggregate, evaluate_bag
+
+    opts = EvalOptions(person_topic="/human/pose_truth", person_heading="pose", side=sc.side, rho_d=cfg.rho_d,
+                       robot_radius=cfg.robot_radius, obstacle_radius=cfg.obstacle_radius, start_at_rest=True)
+    res = evaluate_bag(run.bag, opts)
+    if res.metrics is None or res.problems:
+        raise DemoError(f"cannot evaluate {run.bag}: {'; '.join(res.problems) or 'no metrics'}")
+    figs = report.make_figures([res])
+    plots = report.write_pngs(figs, out)
+    (out / "report.html").write_text(report.html([res], aggregate([res]), figs))
     result = {"scenario": sc.name, "source": args.source, "method": cfg.method, "avoidance": cfg.avoidance,
-              **m.to_dict(), "wall_s": round(run.wall_s, 2), "bag": str(run.bag), "plots": [str(p) for p in plots]}
+              **res.metrics, "wall_s": round(run.wall_s, 2), "bag": str(run.bag), "plots": [str(p) for p in plots],
+              "report": str(out / "report.html")}
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))
     if args.json:
         print(json.dumps(result, indent=2, default=float))

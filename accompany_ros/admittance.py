@@ -11,10 +11,9 @@ moves as it moves) and from then on integrated, never re-measured:
     X_u    = X_d + X_e
 
 The force F is eq 7-8 evaluated at the robot's measured position (it is an interaction
-between the robot and the person), on x and y only. Semi-implicit Euler of
-m x'' + b x' + k x = 0 is stable for T < (sqrt(b^2 + 4 k m) - b) / k ... in practice for
-T omega_n < 2; :func:`stable_step` gives the exact bound, which the tests check against
-the control rate, including the stiffening the force adds near rho_d.
+between the robot and the person), on x and y only. :func:`stable_step` gives the exact
+stability bound of this update (T omega_n < 2 without damping); the tests check it
+against the control rate, including the stiffening the force adds inside rho_d.
 """
 
 from __future__ import annotations
@@ -31,8 +30,8 @@ from .params import AdmittanceParams
 
 def stable_step(m: float, b: float, k: float) -> float:
     """Largest sample time for which semi-implicit Euler of m x'' + b x' + k x = 0 is
-    stable. The update matrix [[1 - kT^2/m... ]] has trace 2 - (bT + kT^2)/m and
-    determinant 1 - bT/m; Jury's conditions give 4m - 2bT - kT^2 > 0."""
+    stable: its update matrix has trace 2 - (bT + kT^2)/m and determinant 1 - bT/m, and
+    Jury's conditions reduce to k T^2 + 2 b T - 4 m < 0."""
     if k <= 0.0:
         return math.inf
     return (-2.0 * b + math.sqrt(4.0 * b * b + 16.0 * k * m)) / (2.0 * k)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .accompany import PersonState, Pose, desired_pose, desired_velocity
 from .admittance import AdmittanceFilter
-from .avoidance import clear_target, relative
+from .avoidance import clear_target
 from .avoidance.apf import apf_term
 from .avoidance.bd import BDAvoider
 from .avoidance.vsm import vsm_term
@@ -120,7 +120,3 @@ class AccompanyController:
         if cfg.avoidance == "vsm":
             return vsm_term(robot, obstacles, cfg.robot_radius, cfg.vsm_avoid)
         raise ValueError(f"unknown avoidance {cfg.avoidance!r}")
-
-    def influence(self, robot: Pose, obstacles: NDArray[np.float64]) -> list[float]:
-        """Clearance to each obstacle (for diagnostics and markers)."""
-        return [d for d, _, _, _ in relative(robot, obstacles, self.cfg.robot_radius)]

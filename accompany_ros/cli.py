@@ -18,37 +18,31 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="accompany", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    bench = sub.add_parser("bench", help="benchmarks and the paper's tables")
-    bsub = bench.add_subparsers(dest="bench", required=True, parser_class=_Parser)
-    from . import bench as bench_mod
-
-    bench_mod.add_parsers(bsub)
+    from . import bench, demo, faults
     from .evaluate import cli as eval_cli
 
+    p = _Parser(prog="accompany", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    bsub = sub.add_parser("bench", help="benchmarks and the paper's tables").add_subparsers(
+        dest="bench", required=True, parser_class=_Parser)
+    bench.add_parsers(bsub)
     be = bsub.add_parser("eval", help="bag evaluation speed against rosbags' raw iteration")
     eval_cli.add_bench_eval_arguments(be)
     be.set_defaults(func=eval_cli.run_bench_eval)
-    run = sub.add_parser("run", help="run one scenario in-process and print its metrics")
-    bench_mod.add_run_arguments(run)
-    ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
-    eval_cli.add_eval_arguments(ev)
-    ev.set_defaults(func=eval_cli.run_eval)
     bl = bsub.add_parser("latency", help="person pose -> cmd_vel latency through the controller over DDS")
-    from . import demo
-
-    bl.set_defaults(func=_latency)
     bl.add_argument("--rate", type=float, default=100.0, help="person pose input rate (Hz)")
     bl.add_argument("--duration", type=float, default=10.0, help="measured seconds")
     bl.add_argument("--json", action="store_true", help="print one JSON object")
-    from . import faults
+    bl.set_defaults(func=_latency)
+    faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
+    faults.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
 
-    bf = bsub.add_parser("faults", help="fault sweep: dropout, latency and noise against the clean run")
-    faults.add_faults_arguments(bf)
-    bs = bsub.add_parser("soak", help="long run of the full graph: memory growth and dropped control cycles")
-    faults.add_soak_arguments(bs)
-    dm = sub.add_parser("demo", help="the full ROS graph on the figure-8 with obstacles, recorded and evaluated")
+    bench.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
+    ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
+    eval_cli.add_eval_arguments(ev)
+    ev.set_defaults(func=eval_cli.run_eval)
+    dm = sub.add_parser("demo", help="the full ROS graph on the figure-8 with posts, recorded and evaluated")
     demo.add_demo_arguments(dm)
     dm.set_defaults(func=demo.run_demo)
     bag = sub.add_parser("bag", help="bag maintenance")

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import subprocess
-import sys
 import time
 from typing import Any
 
@@ -30,13 +29,6 @@ from ..params import config_dir
 from .common import RELIABLE_QOS, sec_to_stamp
 
 WARMUP = 2.0  # s of inputs before measuring
-
-
-def add_latency_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--rate", type=float, default=100.0, help="person pose input rate (Hz)")
-    parser.add_argument("--duration", type=float, default=10.0, help="measured seconds")
-    parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.set_defaults(func=run_latency)
 
 
 def measure(rate: float, duration: float) -> dict[str, Any]:
@@ -120,13 +112,3 @@ def run_latency(args: argparse.Namespace) -> int:
         for k, v in r.items():
             print(f"{k:18s} {v:.3f}" if isinstance(v, float) else f"{k:18s} {v}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="bench-latency", description=__doc__)
-    add_latency_arguments(p)
-    return run_latency(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -89,3 +89,20 @@ def desired_velocity(person: PersonState, side: str, rho_d: float) -> tuple[floa
 def pose_error(robot: Pose, target: Pose) -> tuple[float, float, float]:
     """X_e = X_r - X_d (eq 5), heading wrapped."""
     return robot.x - target.x, robot.y - target.y, wrap(robot.th - target.th)
+
+
+def predict(person: PersonState, side: str, rho_d: float, horizon: float, step: float
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The person's and the desired pose's positions over the next ``horizon`` seconds,
+    walking on at the current speed and turn rate (a constant-turn prediction)."""
+    speed = math.hypot(person.vx, person.vy)
+    ts = np.arange(0.0, horizon + 1e-9, step)
+    th = person.th + person.w * ts
+    if abs(person.w) > 1e-6:
+        x = person.x + speed / person.w * (np.sin(th) - math.sin(person.th))
+        y = person.y - speed / person.w * (np.cos(th) - math.cos(person.th))
+    else:
+        x = person.x + speed * ts * math.cos(person.th)
+        y = person.y + speed * ts * math.sin(person.th)
+    a = th + alpha_desired(side)
+    return np.column_stack([x, y]), np.column_stack([x + rho_d * np.cos(a), y + rho_d * np.sin(a)])

@@ -16,11 +16,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .accompany import PersonState, Pose, desired_pose, desired_velocity
+from .accompany import PersonState, Pose, desired_pose, desired_velocity, predict
 from .admittance import AdmittanceFilter
 from .avoidance import clear_target
 from .avoidance.apf import apf_term
-from .avoidance.bd import BDAvoider
+from .avoidance.bd import PREDICT_HORIZON, BDAvoider
 from .avoidance.vsm import vsm_term
 from .following.pid import pid_follow
 from .following.vsm import vsm_follow
@@ -81,7 +81,7 @@ class AccompanyController:
         self.t_prev = t
         xd = desired_pose(person, cfg.side, cfg.rho_d)
         xd_vel = desired_velocity(person, cfg.side, cfg.rho_d)
-        dv, dw = self._avoidance(robot, obstacles, (person.x, person.y))
+        dv, dw = self._avoidance(robot, obstacles, person)
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
@@ -108,13 +108,13 @@ class AccompanyController:
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, (v0 + dv, w0 + dw))
 
-    def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64],
-                   person_xy: tuple[float, float]) -> tuple[float, float]:
+    def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
-            return self.bd(robot, obstacles, cfg.robot_radius, person_xy)
+            return self.bd(robot, obstacles, cfg.robot_radius,
+                           predict(person, cfg.side, cfg.rho_d, PREDICT_HORIZON, 0.1))
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

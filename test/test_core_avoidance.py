@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from accompany_ros.accompany import Pose
+from accompany_ros.accompany import PersonState, Pose, predict
 from accompany_ros.avoidance import clear_target
 from accompany_ros.avoidance.apf import apf_term
 from accompany_ros.avoidance.bd import BDAvoider
@@ -36,12 +36,17 @@ def test_bd_turns_away_and_ignores_what_is_behind_or_beside() -> None:
 
 def test_bd_passes_on_the_side_away_from_the_person_and_keeps_it() -> None:
     bd = BDAvoider(BDParams())
-    person = (1.5, -1.0)  # on the robot's right, too close to the post to pass between
-    _, w = bd(ROBOT, np.array([[1.5, -0.05, 0.3]]), 0.3, person)
+    # the person walks alongside on the robot's right, too close to the post to pass between
+    pair = predict(PersonState(0.0, -1.0, 0.0, 1.0, 0.0), "left", 1.0, 3.0, 0.1)
+    _, w = bd(ROBOT, np.array([[1.5, -0.05, 0.3]]), 0.3, pair)
     assert w > 0.0, "turn left, away from the person, although the post is slightly right"
     # the side stays committed as the bearing changes sign while passing
-    _, w2 = bd(Pose(0.5, 0.2, 0.4), np.array([[1.5, -0.05, 0.3]]), 0.3, person)
+    _, w2 = bd(Pose(0.5, 0.2, 0.4), np.array([[1.5, -0.05, 0.3]]), 0.3, pair)
     assert w2 >= 0.0
+    # a post 1.1 m out beside the path is passed on the path's (the person's) side
+    bd.reset()
+    _, w3 = bd(ROBOT, np.array([[1.5, 0.55, 0.3]]), 0.3, pair)
+    assert w3 < 0.0
 
 
 def test_apf_and_vsm_push_away() -> None:

@@ -17,11 +17,13 @@ passing beside; phi near pi would even command 49 rad/s):
   at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s);
 * the side to pass on is chosen once, when the obstacle enters d_s, and kept until it
   leaves: eq 14 steers away from the side the obstacle's centre appears on, and a side
-  that flips while passing drives the robot into the obstacle. If the gap the person
-  will leave beside the obstacle (their closest approach walking parallel to the robot)
-  cannot take the robot (narrower than its diameter plus COURSE_MARGIN) the side is the
-  one away from the person, as a walking companion would pass; otherwise it is the side
-  eq 14 picks. The pose loop's target is moved out of the obstacle on the same side
+  that flips while passing drives the robot into the obstacle. The person's and the
+  desired pose's paths are predicted PREDICT_HORIZON ahead (constant speed and turn
+  rate). If the gap the person will leave beside the obstacle cannot take the robot
+  (narrower than its diameter plus COURSE_MARGIN) the side is the one away from the
+  person, as a walking companion would pass. Otherwise it is the side the desired pose
+  will pass on (a post beside the path is passed on the path's side, not by a detour
+  round its far side), or the side eq 14 picks when the path runs through the post. The pose loop's target is moved out of the obstacle on the same side
   (:func:`accompany_ros.avoidance.clear_target`). The repeller is then the obstacle's
   edge on the other side (bearing phi -+ the half angle it subtends, inflated by the
   robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
@@ -46,6 +48,10 @@ COURSE_MARGIN = 0.3
 PERSON_RADIUS = 0.3
 #: an obstacle seen within this distance of a remembered one is the same obstacle, m
 SAME_OBSTACLE = 0.5
+#: the target counts as on one side of the robot-obstacle line beyond this offset, m
+TARGET_SIDE = 0.2
+#: how far ahead the pair's paths are predicted to choose a side, s
+PREDICT_HORIZON = 3.0
 
 LEFT, RIGHT = 1, -1
 
@@ -67,39 +73,52 @@ class BDAvoider:
     def reset(self) -> None:
         self._sides = []
 
-    def _side(self, ox: float, oy: float, phi: float, robot: Pose, person_xy: tuple[float, float] | None,
-              r: float, robot_radius: float) -> tuple[float, float, int, float, float]:
+    def _side(self, ox: float, oy: float, phi: float, robot: Pose, r: float, robot_radius: float,
+              pair: tuple[NDArray[np.float64], NDArray[np.float64]] | None) -> tuple[float, float, int, float, float]:
         for entry in self._sides:
             if math.hypot(entry[0] - ox, entry[1] - oy) < SAME_OBSTACLE:
                 return entry
-        side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
-        if person_xy is not None:
-            # the person walks alongside, roughly parallel to the robot's heading: the gap is
-            # their closest approach to the obstacle along that line, not today's distance
-            ex, ey = ox - person_xy[0], oy - person_xy[1]
-            along = math.cos(robot.th) * ex + math.sin(robot.th) * ey
-            across = abs(-math.sin(robot.th) * ex + math.cos(robot.th) * ey)
-            gap = (across if along > 0.0 else math.hypot(ex, ey)) - r - PERSON_RADIUS
-            if gap < 2.0 * robot_radius + COURSE_MARGIN:
-                dx, dy = person_xy[0] - robot.x, person_xy[1] - robot.y
-                person_on_left = -math.sin(robot.th) * dx + math.cos(robot.th) * dy > 0.0
-                side = RIGHT if person_on_left else LEFT
         ax, ay = ox - robot.x, oy - robot.y
         n = max(math.hypot(ax, ay), 1e-9)
+        side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
+        if pair is not None:
+            person_path, target_path = pair
+            # the side the pose loop's target will pass the obstacle on, when it clearly
+            # passes on one: a post beside the path is passed on the path's side
+            k = int(np.argmin(np.hypot(target_path[:, 0] - ox, target_path[:, 1] - oy)))
+            tx, ty = target_path[k]
+            across = (ax * (ty - robot.y) - ay * (tx - robot.x)) / n
+            if abs(across) > TARGET_SIDE:
+                side = LEFT if across > 0.0 else RIGHT
+            # unless the person will pass too close to the obstacle to leave the robot room:
+            # then the way round is away from them, as a walking companion would pass. Both
+            # the predicted walk and the straight line along the robot's heading must say
+            # so: the first is wrong when the turn rate changes, the second on curves
+            px, py = person_path[0]
+            ex, ey = ox - px, oy - py
+            along = math.cos(robot.th) * ex + math.sin(robot.th) * ey
+            straight = abs(-math.sin(robot.th) * ex + math.cos(robot.th) * ey) if along > 0.0 else math.hypot(ex, ey)
+            curved = float(np.min(np.hypot(person_path[:, 0] - ox, person_path[:, 1] - oy)))
+            gap = max(straight, curved) - r - PERSON_RADIUS
+            if gap < 2.0 * robot_radius + COURSE_MARGIN:
+                person_on_left = -math.sin(robot.th) * (px - robot.x) + math.cos(robot.th) * (py - robot.y) > 0.0
+                side = RIGHT if person_on_left else LEFT
         # LEFT: the robot ends up left of its line to the obstacle (left normal), RIGHT: right
         entry = (ox, oy, side, -side * ay / n, side * ax / n)
         self._sides.append(entry)
         return entry
 
     def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
-                 person_xy: tuple[float, float] | None = None) -> tuple[float, float]:
+                 pair: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> tuple[float, float]:
+        """(0, Lambda) summed over obstacles. ``pair`` is the predicted path of the person and
+        of the desired pose (:func:`accompany_ros.accompany.predict`), used to choose sides."""
         p = self.p
         w = 0.0
         active: list[tuple[float, float, int, float, float]] = []
         for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
             if d > p.d_s:
                 continue
-            entry = self._side(float(ox), float(oy), phi, robot, person_xy, float(r), robot_radius)
+            entry = self._side(float(ox), float(oy), phi, robot, float(r), robot_radius, pair)
             active.append(entry)
             side = entry[2]
             if not on_course(d, phi, float(r), robot_radius):

@@ -20,7 +20,7 @@ from .accompany import PersonState, Pose, desired_pose, desired_velocity, predic
 from .admittance import AdmittanceFilter
 from .avoidance import clear_target
 from .avoidance.apf import apf_term
-from .avoidance.bd import PREDICT_HORIZON, BDAvoider
+from .avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvoider
 from .avoidance.vsm import vsm_term
 from .following.pid import pid_follow
 from .following.vsm import vsm_follow
@@ -114,7 +114,7 @@ class AccompanyController:
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
             return self.bd(robot, obstacles, cfg.robot_radius,
-                           predict(person, cfg.side, cfg.rho_d, PREDICT_HORIZON, 0.1))
+                           lambda: predict(person, cfg.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

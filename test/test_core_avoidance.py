@@ -37,7 +37,11 @@ def test_bd_turns_away_and_ignores_what_is_behind_or_beside() -> None:
 def test_bd_passes_on_the_side_away_from_the_person_and_keeps_it() -> None:
     bd = BDAvoider(BDParams())
     # the person walks alongside on the robot's right, too close to the post to pass between
-    pair = predict(PersonState(0.0, -1.0, 0.0, 1.0, 0.0), "left", 1.0, 3.0, 0.1)
+    walk = predict(PersonState(0.0, -1.0, 0.0, 1.0, 0.0), "left", 1.0, 3.0, 0.1)
+
+    def pair() -> tuple[np.ndarray, np.ndarray]:
+        return walk
+
     _, w = bd(ROBOT, np.array([[1.5, -0.05, 0.3]]), 0.3, pair)
     assert w > 0.0, "turn left, away from the person, although the post is slightly right"
     # the side stays committed as the bearing changes sign while passing

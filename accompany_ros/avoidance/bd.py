@@ -34,6 +34,7 @@ BD2 is the same term with the inner loop's heading compensation sigma switched o
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,8 +53,12 @@ SAME_OBSTACLE = 0.5
 TARGET_SIDE = 0.2
 #: how far ahead the pair's paths are predicted to choose a side, s
 PREDICT_HORIZON = 3.0
+PREDICT_STEP = 0.1  # s
 
 LEFT, RIGHT = 1, -1
+
+#: predicted (person path, desired-pose path), each (N, 2)
+PairFn = Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
 def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> bool:
@@ -74,15 +79,15 @@ class BDAvoider:
         self._sides = []
 
     def _side(self, ox: float, oy: float, phi: float, robot: Pose, r: float, robot_radius: float,
-              pair: tuple[NDArray[np.float64], NDArray[np.float64]] | None) -> tuple[float, float, int, float, float]:
+              pair_of: PairFn | None) -> tuple[float, float, int, float, float]:
         for entry in self._sides:
             if math.hypot(entry[0] - ox, entry[1] - oy) < SAME_OBSTACLE:
                 return entry
         ax, ay = ox - robot.x, oy - robot.y
         n = max(math.hypot(ax, ay), 1e-9)
         side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
-        if pair is not None:
-            person_path, target_path = pair
+        if pair_of is not None:
+            person_path, target_path = pair_of()
             # the side the pose loop's target will pass the obstacle on, when it clearly
             # passes on one: a post beside the path is passed on the path's side
             k = int(np.argmin(np.hypot(target_path[:, 0] - ox, target_path[:, 1] - oy)))
@@ -109,16 +114,17 @@ class BDAvoider:
         return entry
 
     def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
-                 pair: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> tuple[float, float]:
-        """(0, Lambda) summed over obstacles. ``pair`` is the predicted path of the person and
-        of the desired pose (:func:`accompany_ros.accompany.predict`), used to choose sides."""
+                 pair_of: PairFn | None = None) -> tuple[float, float]:
+        """(0, Lambda) summed over obstacles. ``pair_of()`` gives the predicted paths of the
+        person and of the desired pose (:func:`accompany_ros.accompany.predict`); it is only
+        called when an obstacle's side is chosen."""
         p = self.p
         w = 0.0
         active: list[tuple[float, float, int, float, float]] = []
         for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
             if d > p.d_s:
                 continue
-            entry = self._side(float(ox), float(oy), phi, robot, float(r), robot_radius, pair)
+            entry = self._side(float(ox), float(oy), phi, robot, float(r), robot_radius, pair_of)
             active.append(entry)
             side = entry[2]
             if not on_course(d, phi, float(r), robot_radius):

@@ -1,11 +1,13 @@
 """``replay``: publish a bag's topics on their original timing.
 
-    replay BAG [--rate 1.0] [--start 0.0] [--topics T ...] [--remap FROM:=TO ...] [--clock]
+    replay BAG [--rate 1.0] [--start 0.0] [--topics T ...] [--remap FROM:=TO ...] [--clock] [--wait S]
 
 Messages go out as the serialized bytes stored in the bag (rclpy publishes bytes raw),
 typed by the bag's connection. Timing follows the log times, scaled by ``--rate``, from
 ``--start`` seconds into the bag. ``--clock`` also publishes ``/clock`` from the log time,
-so nodes with ``use_sim_time`` follow the bag.
+so nodes with ``use_sim_time`` follow the bag. ``--wait`` holds the start for up to that
+many seconds until every topic has a subscriber (DDS discovery takes a moment; messages
+published before a subscriber matched are not delivered).
 """
 
 from __future__ import annotations
@@ -34,9 +36,10 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--topics", nargs="*", default=None, help="topics to publish (default: all)")
     p.add_argument("--remap", nargs="*", default=[], help="FROM:=TO topic renames")
     p.add_argument("--clock", action="store_true", help="publish /clock from the log time")
+    p.add_argument("--wait", type=float, default=0.0, help="wait up to this long for subscribers (s)")
     a = p.parse_args(argv)
-    if a.rate <= 0.0:
-        p.error("--rate must be positive")
+    if a.rate <= 0.0 or a.wait < 0.0:
+        p.error("--rate must be positive and --wait not negative")
     return a
 
 
@@ -71,6 +74,9 @@ def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     assert isinstance(node, ReplayNode)
     o = node.opts
     t_first = node.reader.start_time + int(o.start * 1e9)
+    deadline = time.monotonic() + o.wait
+    while time.monotonic() < deadline and any(pub.get_subscription_count() == 0 for pub in node.pubs.values()):
+        executor.spin_once(timeout_sec=0.05)
     wall0 = time.monotonic()
     for conn, logtime, raw in node.reader.messages(connections=node.conns, start=t_first):
         target = wall0 + (logtime - t_first) * 1e-9 / o.rate

@@ -42,7 +42,6 @@ class ControlOutput:
     force: tuple[float, float]
     sigma_active: bool
     avoiding: bool
-    raw: tuple[float, float]
 
 
 class AccompanyController:
@@ -106,7 +105,7 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, (v0 + dv, w0 + dw))
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0)
 
     def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg

@@ -281,11 +281,6 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def to_flat(obj: Any) -> dict[str, Any]:
-    """Parameter dataclass -> dotted names (the inverse of :func:`build`)."""
-    return flatten(dataclasses.asdict(obj))
-
-
 def read_ros_params(path: Path, node: str) -> dict[str, Any]:
     """The flattened ``ros__parameters`` of ``node`` (or ``/**``) in a ROS 2 params file."""
     try:

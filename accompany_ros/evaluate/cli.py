@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -84,19 +85,24 @@ def options_from_args(args: argparse.Namespace) -> EvalOptions:
     )
 
 
-def run_eval(args: argparse.Namespace) -> int:
-    """``accompany eval``: 0 clean, 1 bad data, 2 bad arguments; problems as one line each."""
+def _one_line(prog: str, fn: Callable[[], int]) -> int:
+    """Run ``fn``; a bad argument is one line and exit 2, bad data one line and exit 1."""
     try:
-        return _run_eval(args)
+        return fn()
     except EvalArgumentError as err:
-        print(f"{PROG}: {err}", file=sys.stderr)
+        print(f"{prog}: {err}", file=sys.stderr)
         return 2
     except EvalError as err:
-        print(f"{PROG}: {err}", file=sys.stderr)
+        print(f"{prog}: {err}", file=sys.stderr)
         return 1
     except OSError as err:  # an output file that cannot be written
-        print(f"{PROG}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        print(f"{prog}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
         return 2
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    """``accompany eval``: 0 clean, 1 bad data, 2 bad arguments; problems as one line each."""
+    return _one_line(PROG, lambda: _run_eval(args))
 
 
 def _run_eval(args: argparse.Namespace) -> int:
@@ -164,24 +170,9 @@ def add_bag_arguments(subparsers: Any) -> None:
 def run_bag_repair(args: argparse.Namespace) -> int:
     from . import repair
 
-    try:
+    def go() -> int:
         for line in repair.repair(args.path):
             print(line)
-    except EvalArgumentError as err:
-        print(f"accompany bag repair: {err}", file=sys.stderr)
-        return 2
-    except EvalError as err:
-        print(f"accompany bag repair: {err}", file=sys.stderr)
-        return 1
-    return 0
+        return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m accompany_ros.evaluate.cli``) until the top-level CLI wires it."""
-    p = argparse.ArgumentParser(prog=PROG)
-    add_eval_arguments(p)
-    return run_eval(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return _one_line("accompany bag repair", go)

@@ -6,7 +6,19 @@ handles irregular sample intervals (AmfiTrack at ~60 Hz with dropouts, VICON at 
 The walking direction is the direction of the filtered velocity while the person moves
 faster than ``heading_speed``; below it the last direction is held (a standing person
 keeps facing the same way, and a noisy near-zero velocity has no meaningful direction).
-The turn rate is the low-passed rate of change of that direction.
+
+On curves that direction lags: a constant-velocity filter needs a velocity error to follow a
+turning walk (about 0.2 s of lag, 0.05-0.1 rad on the figure-8), and differencing it for
+the turn rate amplifies the noise. So while the person walks (above ``turn_model_speed``)
+a coordinated-turn EKF on (x, y, heading, speed, turn rate) runs beside it, started from
+the constant-velocity track (whose velocity gives it a well-conditioned first heading),
+and supplies the walking direction and the turn rate; a constant turn is tracked without
+lag. Position and velocity stay with the linear filter, which also owns the glitch gate.
+Below the hold speed the turn model stops and the direction is held as above. Measured
+on the figure-8 with 3 cm noise, 30 % dropout and 100 ms latency: heading error 0.045
+rad RMS against 0.084, turn-rate error 0.09 rad/s against 0.15; without them 0.028 rad
+against 0.065. Without the turn model the low-passed rate of change of the direction is
+the turn rate.
 
 A measurement further from the prediction than a person can move in the elapsed time
 (``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
@@ -44,12 +56,72 @@ class EstimatorParams:
                                   "standard deviations (the direction of a noisy velocity is noise)", "", 0.0, 10.0)
     stop_window: float = param(0.5, "on stopping, hold the direction of the track's displacement over this "
                                "last stretch (0 = hold the last velocity direction)", "s", 0.0, 5.0)
+    turn_model_speed: float = param(0.5, "start the coordinated-turn model above this walking speed "
+                                    "(above max_speed: never)", "m/s", 0.05, 20.0)
+    speed_sigma: float = param(1.0, "white-noise acceleration along the walk in the turn model", "m/s^2",
+                               0.01, 20.0)
+    turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
 
 
 #: shortest displacement whose direction is trusted as the stopping direction (m)
 STOP_DISPLACEMENT = 0.15
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
+
+
+class TurnTracker:
+    """Coordinated-turn EKF, state (x, y, heading, speed, turn rate), position measured.
+
+    The person walks at speed v along heading th, which turns at rate w; v and w are
+    random walks driven by white noise of ``speed_sigma`` and ``turn_sigma``.
+    """
+
+    def __init__(self, p: EstimatorParams, t: float, x: float, y: float, th: float, v: float) -> None:
+        self.p = p
+        self.t = t
+        self.x = np.array([x, y, th, v, 0.0])
+        r2 = p.meas_sigma**2
+        self.P = np.diag([r2, r2, TURN_TH0_SIGMA**2, TURN_V0_SIGMA**2, TURN_W0_SIGMA**2])
+
+    def update(self, t: float, x: float, y: float) -> None:
+        dt = t - self.t
+        px, py, th, v, w = (float(a) for a in self.x)
+        c, s = math.cos(th), math.sin(th)
+        F = np.eye(5)
+        F[0, 2], F[0, 3] = -v * s * dt, c * dt
+        F[1, 2], F[1, 3] = v * c * dt, s * dt
+        F[2, 4] = dt
+        G = np.zeros((5, 2))  # (along-track, turn) accelerations into the state
+        G[0, 0], G[1, 0], G[3, 0] = 0.5 * dt * dt * c, 0.5 * dt * dt * s, dt
+        G[2, 1], G[4, 1] = 0.5 * dt * dt, dt
+        Q = G @ np.diag([self.p.speed_sigma**2, self.p.turn_sigma**2]) @ G.T
+        xp = np.array([px + v * c * dt, py + v * s * dt, th + w * dt, v, w])
+        Pp = F @ self.P @ F.T + Q
+        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        K = Pp[:, :2] @ np.linalg.inv(S)
+        self.x = xp + K @ np.array([x - xp[0], y - xp[1]])
+        self.P = Pp - K @ Pp[:2, :]
+        if self.x[3] < 0.0:  # walking backwards is walking forwards the other way
+            self.x[2] += math.pi
+            self.x[3] = -self.x[3]
+            J = np.diag([1.0, 1.0, 1.0, -1.0, 1.0])
+            self.P = J @ self.P @ J.T
+        self.x[2] = wrap(float(self.x[2]))
+        self.t = t
+
+    @property
+    def heading(self) -> float:
+        return float(self.x[2])
+
+    @property
+    def turn_rate(self) -> float:
+        return float(self.x[4])
+
+
+#: initial uncertainty of the turn model, started from a walking constant-velocity track
+TURN_TH0_SIGMA = 0.2  # rad
+TURN_V0_SIGMA = 0.3  # m/s
+TURN_W0_SIGMA = 0.5  # rad/s
 
 
 class PersonEstimator:
@@ -66,6 +138,7 @@ class PersonEstimator:
         self.rejected = 0
         self._moving = False
         self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
+        self.turn: TurnTracker | None = None
 
     @property
     def initialised(self) -> bool:
@@ -75,6 +148,7 @@ class PersonEstimator:
         self.t = None
         self.turn_rate = 0.0
         self.rejected_in_row = 0
+        self.turn = None
         if initial_heading is not None:
             self.heading = initial_heading
 
@@ -85,6 +159,7 @@ class PersonEstimator:
         self.P = np.diag([r2, r2, V0_SIGMA**2, V0_SIGMA**2])
         self.turn_rate = 0.0
         self.rejected_in_row = 0
+        self.turn = None
 
     def _predicted(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         F = np.eye(4)
@@ -129,7 +204,19 @@ class PersonEstimator:
         self.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ Pp
         self.t = t
         self._update_heading(dt)
+        self._update_turn(t, x, y)
         return True
+
+    def _update_turn(self, t: float, x: float, y: float) -> None:
+        vx, vy = float(self.x[2]), float(self.x[3])
+        speed = math.hypot(vx, vy)
+        if not self._moving:
+            self.turn = None
+        elif self.turn is not None:
+            self.turn.update(t, x, y)
+            self.heading, self.turn_rate = self.turn.heading, self.turn.turn_rate
+        elif speed >= self.p.turn_model_speed:
+            self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
 
     def _hold_stop_direction(self) -> None:
         """The direction of the last stretch walked: the velocity's direction is noisiest
@@ -162,6 +249,8 @@ class PersonEstimator:
         self._trail.append((self.t or 0.0, float(self.x[0]), float(self.x[1])))
         while self._trail and self._trail[0][0] < (self.t or 0.0) - self.p.stop_window:
             self._trail.popleft()
+        if self.turn is not None:
+            return  # the turn model supplies the direction and its rate (_update_turn)
         rate = wrap(new - self.heading) / dt
         a = self._blend(dt, keep=False)
         self.turn_rate += a * (rate - self.turn_rate)

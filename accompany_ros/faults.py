@@ -277,7 +277,7 @@ def soak(sim_seconds: float, out: Path, rate_factor: float = 0.0) -> dict[str, A
     from .demo import DemoError, graph_env, ros_params, start, stop
 
     lap = bench.figure8_scenario().person_model().duration
-    laps = max(int(math.ceil(sim_seconds / lap)), 1)
+    laps = max(int(math.ceil(sim_seconds / lap)), 1) + 1  # a lap's duration includes its start and stop
     out.mkdir(parents=True, exist_ok=True)
     scenario = out / "soak.yaml"
     scenario.write_text(yaml.safe_dump({"name": "soak", "duration": float(sim_seconds), "side": "left",

@@ -53,6 +53,22 @@ def test_bd_passes_on_the_side_away_from_the_person_and_keeps_it() -> None:
     assert w3 < 0.0
 
 
+def test_bd_side_does_not_flip_with_a_path_through_the_post() -> None:
+    """A predicted target path 0.2 or 0.3 m off a post's centre runs through the inflated
+    post either way: eq 14 picks the side, so centimetres of prediction error cannot flip
+    it. Only a path clear of the post (0.75 m off) sets the side."""
+    post = np.array([[1.5, -0.05, 0.3]])  # slightly right of the heading: eq 14 turns left
+    person = np.column_stack([np.linspace(0.0, 3.0, 31), np.full(31, -3.0)])  # far enough to pass between
+
+    def w_for(target_y: float) -> float:
+        target = np.column_stack([np.linspace(0.0, 3.0, 31), np.full(31, target_y)])
+        bd = BDAvoider(BDParams())
+        return bd(ROBOT, post, 0.3, lambda: (person, target))[1]
+
+    assert w_for(-0.25) > 0.0 and w_for(-0.35) > 0.0, "through the post: eq 14's side, both times"
+    assert w_for(-0.8) < 0.0, "clear of the post on the right: the path's side"
+
+
 def test_apf_and_vsm_push_away() -> None:
     obs = np.array([[0.9, 0.2, 0.3]])
     for dv, dw in (apf_term(ROBOT, obs, 0.3, APFParams()), vsm_term(ROBOT, obs, 0.3, VSMAvoidParams())):

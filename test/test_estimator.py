@@ -96,3 +96,25 @@ def test_extrapolates_bounded() -> None:
         est.update(k * 0.01, k * 0.01, 0.0)
     s = est.state(est.t + 10.0 if est.t is not None else 0.0)
     assert s.x < 1.99 + 0.5 * 1.1 + 0.05
+
+
+def _circle_heading_errors(params: EstimatorParams, noise: float, seed: int) -> np.ndarray:
+    r, v = 3.0, 1.0
+    rng = np.random.default_rng(seed)
+    est = PersonEstimator(params)
+    errs = []
+    for t in _irregular_times(30.0, 100.0, seed):
+        a = v / r * t
+        est.update(float(t), r * math.sin(a) + rng.normal(0, noise), r * (1 - math.cos(a)) + rng.normal(0, noise))
+        if t > 5.0:
+            errs.append(wrap(est.state().th - a))
+    return np.array(errs)
+
+
+def test_turn_model_removes_the_lag_on_a_curve() -> None:
+    """The constant-velocity track lags a turning walk; the coordinated-turn model does not,
+    and it is no noisier with 3 cm of position noise."""
+    with_turn = _circle_heading_errors(EstimatorParams(), 0.03, 4)
+    without = _circle_heading_errors(EstimatorParams(turn_model_speed=20.0), 0.03, 4)
+    assert abs(with_turn.mean()) < 0.01 < abs(without.mean()) / 2.0  # bias, rad (lag x turn rate)
+    assert np.sqrt(np.mean(with_turn**2)) < 0.5 * np.sqrt(np.mean(without**2))

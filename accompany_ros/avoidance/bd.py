@@ -49,8 +49,6 @@ COURSE_MARGIN = 0.3
 PERSON_RADIUS = 0.3
 #: an obstacle seen within this distance of a remembered one is the same obstacle, m
 SAME_OBSTACLE = 0.5
-#: the target counts as on one side of the robot-obstacle line beyond this offset, m
-TARGET_SIDE = 0.2
 #: how far ahead the pair's paths are predicted to choose a side, s
 PREDICT_HORIZON = 3.0
 PREDICT_STEP = 0.1  # s
@@ -88,12 +86,14 @@ class BDAvoider:
         side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
         if pair_of is not None:
             person_path, target_path = pair_of()
-            # the side the pose loop's target will pass the obstacle on, when it clearly
-            # passes on one: a post beside the path is passed on the path's side
+            # the side the pose loop's target will pass the obstacle on, when it passes
+            # clear of it: a post beside the path is passed on the path's side. A path
+            # that runs through the inflated post says nothing (a few cm of prediction
+            # error would flip the side), so eq 14 picks
             k = int(np.argmin(np.hypot(target_path[:, 0] - ox, target_path[:, 1] - oy)))
             tx, ty = target_path[k]
             across = (ax * (ty - robot.y) - ay * (tx - robot.x)) / n
-            if abs(across) > TARGET_SIDE:
+            if abs(across) > r + robot_radius:
                 side = LEFT if across > 0.0 else RIGHT
             # unless the person will pass too close to the obstacle to leave the robot room:
             # then the way round is away from them, as a walking companion would pass. Both

@@ -70,6 +70,12 @@ STOP_DISPLACEMENT = 0.15
 V0_SIGMA = 1.5
 
 
+#: initial uncertainty of the turn model, started from a walking constant-velocity track
+TURN_TH0_SIGMA = 0.2  # rad
+TURN_V0_SIGMA = 0.3  # m/s
+TURN_W0_SIGMA = 0.5  # rad/s
+
+
 class TurnTracker:
     """Coordinated-turn EKF, state (x, y, heading, speed, turn rate), position measured.
 
@@ -117,12 +123,6 @@ class TurnTracker:
     @property
     def turn_rate(self) -> float:
         return float(self.x[4])
-
-
-#: initial uncertainty of the turn model, started from a walking constant-velocity track
-TURN_TH0_SIGMA = 0.2  # rad
-TURN_V0_SIGMA = 0.3  # m/s
-TURN_W0_SIGMA = 0.5  # rad/s
 
 
 class PersonEstimator:
@@ -209,15 +209,17 @@ class PersonEstimator:
         return True
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
-        vx, vy = float(self.x[2]), float(self.x[3])
-        speed = math.hypot(vx, vy)
+        """Run the turn model while walking (see the module docstring)."""
         if not self._moving:
             self.turn = None
         elif self.turn is not None:
             self.turn.update(t, x, y)
             self.heading, self.turn_rate = self.turn.heading, self.turn.turn_rate
-        elif speed >= self.p.turn_model_speed:
-            self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
+        else:
+            vx, vy = float(self.x[2]), float(self.x[3])
+            speed = math.hypot(vx, vy)
+            if speed >= self.p.turn_model_speed:
+                self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
 
     def _hold_stop_direction(self) -> None:
         """The direction of the last stretch walked: the velocity's direction is noisiest

@@ -10,8 +10,16 @@ moves as it moves) and from then on integrated, never re-measured:
     X_e   += X_e' T
     X_u    = X_d + X_e
 
-The force F is eq 7-8 evaluated at the robot's measured position (it is an interaction
-between the robot and the person), on x and y only. :func:`stable_step` gives the exact
+The force F is eq 7-8 on x and y only, evaluated at the filter's own pose X_u = X_d + X_e
+(the pose the admittance model describes), not at the measured robot. With X_e
+re-measured every step the two are the same point; with X_e as the filter's state, the
+measured robot would feed the inner loop's tracking error back into the filter: the
+force is one-sided and steep just inside rho_d (5 N/m against k = 1 N/m), so a robot
+that wobbles about rho_d under sensing noise, or swerves toward the person round an
+obstacle, charges X_e outward and the reference then needs seconds to come back
+(measured: P_fail under 3 cm noise, 30 % dropout, 100 ms latency 17.5 % against 6 %
+at 200 placements). The robot is kept out of the intimate zone by tracking a
+reference that the force keeps out of it, and by the safety limiter. :func:`stable_step` gives the exact
 stability bound of this update (T omega_n < 2 without damping); the tests check it
 against the control rate, including the stiffening the force adds inside rho_d.
 """
@@ -58,12 +66,13 @@ class AdmittanceFilter:
         self.ve = np.array(robot_vel) - np.array(xd_vel)
         self.initialised = True
 
-    def step(self, dt: float, robot: Pose, person_xy: tuple[float, float], xd: Pose,
+    def step(self, dt: float, person_xy: tuple[float, float], xd: Pose,
              xd_vel: tuple[float, float, float]) -> tuple[Pose, tuple[float, float, float]]:
         """Advance by ``dt``; return the reference X_u and its velocity."""
         if not self.initialised:
             raise RuntimeError("AdmittanceFilter.step before reset")
-        fx, fy = interaction_force((robot.x, robot.y), person_xy, self.rho_d, self.p.gamma, self.p.n)
+        at = (xd.x + float(self.xe[0]), xd.y + float(self.xe[1]))
+        fx, fy = interaction_force(at, person_xy, self.rho_d, self.p.gamma, self.p.n)
         self.force = (fx, fy)
         f = np.array([fx, fy, 0.0])
         acc = (f - self.b * self.ve - self.k * self.xe) / self.m

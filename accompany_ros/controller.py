@@ -91,7 +91,7 @@ class AccompanyController:
                 v, w = robot_vel
                 vel = (v * math.cos(robot.th), v * math.sin(robot.th), w)
                 self.admittance.reset(robot, vel, xd, xd_vel)
-            ref, ref_vel = self.admittance.step(dt, robot, (person.x, person.y), xd, xd_vel)
+            ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
             out = self.inner.step(dt, robot, ref, ref_vel)
             v0, w0, sigma = out.v, out.w, out.sigma_active

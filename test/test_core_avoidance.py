@@ -83,7 +83,12 @@ def test_clear_target_leaves_the_inflated_obstacle_on_the_committed_side() -> No
     assert abs(math.hypot(radial.x - 2.0, radial.y) - keep) < 1e-9
     right_of_line = Pose(2.1, -0.2, 0.0)
     left = clear_target(right_of_line, ROBOT, obs, 0.3, 0.3, {0: (0.0, 1.0)})
-    assert left.y > 0.0 and abs(math.hypot(left.x - 2.0, left.y) - keep) < 1e-9, "mirrored onto the left"
+    assert left.y > 0.0 and abs(math.hypot(left.x - 2.0, left.y) - keep) < 1e-9, "onto the left arc"
+    # a desired pose walking through the post: the target slides round the committed arc
+    # level with it (no stop on the near side, no jump to the far side)
+    walk = [clear_target(Pose(x, -0.1, 0.0), ROBOT, obs, 0.3, 0.3, {0: (0.0, 1.0)}) for x in np.linspace(1.2, 2.8, 33)]
+    assert all(abs(p.x - x) < 1e-9 for p, x in zip(walk, np.linspace(1.2, 2.8, 33), strict=True))
+    assert all(p.y > 0.0 and abs(math.hypot(p.x - 2.0, p.y) - keep) < 1e-9 for p in walk)
     assert clear_target(right_of_line, ROBOT, obs, 0.3, 0.3).y < 0.0, "radial without a side"
     outside = Pose(2.0, 1.5, 0.3)
     assert clear_target(outside, ROBOT, obs, 0.3, 0.3) == outside

@@ -93,3 +93,17 @@ def test_fault_sweep_small(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(faults.FaultsError):
         faults.run_faults(args)
     assert dataclasses.asdict(faults.Faults()) == {"dropout": 0.3, "latency": 0.1, "jitter": 0.0, "noise": 0.03}
+
+
+def test_sensing_noise_does_not_push_the_robot_outward() -> None:
+    """The interaction force acts on the admittance filter's own pose, so a robot that
+    wobbles about rho_d under pose noise gets no one-sided push. Evaluated at the measured
+    robot, 5 cm of noise biased rho by +1.6 to +2.1 cm on this walk; now within 0.3 cm."""
+    cfg = bench.default_config()
+    sc = Scenario.from_dict({"duration": 40.0, "side": "left", "robot": {"start": [1.0, 1.0, 0.0]},
+                             "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]}})
+    for seed in range(3):
+        log = faults.run_with_sensing(sc, cfg, SensorParams(source="vicon", noise=0.05), seed)
+        rho = np.hypot(*(log.robot[:, :2] - log.person[:, :2]).T)
+        walking = (log.t > 5.0) & (log.t < 35.0)
+        assert abs(float(np.mean(rho[walking])) - cfg.rho_d) < 0.008, seed

@@ -48,10 +48,15 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
     the avoidance term is steering it around (the two would otherwise fight: a local minimum).
 
     Without a side the target moves radially out (toward the robot if it sits on the centre).
-    ``sides[i]`` is a world-frame unit vector from obstacle i toward the side the robot has
-    committed to pass on: a target on the other half plane is mirrored onto it before it
-    is moved out, so target and avoidance agree on the way round even after the robot has
-    gone past."""
+    ``sides[i]`` is a world-frame unit vector n from obstacle i toward the side the robot has
+    committed to pass on (BD: normal to the robot's line to the obstacle when it committed).
+    The target then keeps its coordinate along that line and is moved along n onto the
+    boundary's arc on the committed half, so as the desired pose walks through the
+    obstacle the target slides round the arc on the robot's side, level with it. (Moved
+    radially, a target entering the obstacle sat on the near side, behind a robot already
+    beside the obstacle, which stalled there; then it jumped to the far side. Measured on
+    200 placements: the robot fell 1.5 m behind the person at worst (median) and passed
+    at 0.10 m clearance; now 1.3 m and 0.23 m.)"""
     x, y = target.x, target.y
     for i, (ox, oy, r) in enumerate(obstacles):
         keep = float(r) + robot_radius + margin
@@ -60,12 +65,12 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
             continue
         side = (sides or {}).get(i)
         if side is not None:
-            along = dx * side[0] + dy * side[1]
-            if along < 0.0:  # mirror onto the committed half plane
-                dx, dy = dx - 2.0 * along * side[0], dy - 2.0 * along * side[1]
-            if math.hypot(dx, dy) < 1e-3:
-                dx, dy = side
-        elif math.hypot(dx, dy) < 1e-3:
+            nx, ny = side
+            across = max(-keep, min(keep, dx * ny - dy * nx))  # along the line, orthogonal to n
+            out = math.sqrt(keep * keep - across * across)
+            x, y = float(ox) + across * ny + out * nx, float(oy) - across * nx + out * ny
+            continue
+        if math.hypot(dx, dy) < 1e-3:
             dx, dy = robot.x - float(ox), robot.y - float(oy)
         dist = max(math.hypot(dx, dy), 1e-9)
         x, y = float(ox) + dx / dist * keep, float(oy) + dy / dist * keep

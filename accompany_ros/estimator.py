@@ -108,11 +108,12 @@ class TurnTracker:
         K = Pp[:, :2] @ np.linalg.inv(S)
         self.x = xp + K @ np.array([x - xp[0], y - xp[1]])
         self.P = Pp - K @ Pp[:2, :]
-        if self.x[3] < 0.0:  # walking backwards is walking forwards the other way
-            self.x[2] += math.pi
-            self.x[3] = -self.x[3]
-            J = np.diag([1.0, 1.0, 1.0, -1.0, 1.0])
-            self.P = J @ self.P @ J.T
+        # a person does not walk backwards: a negative speed is the filter overshooting a
+        # stop (lag and noise), not a turn-about. Read as one, it flipped the walking
+        # direction by pi as the person stopped and the robot drove round them to the
+        # other side. A real turn-about passes through standing still, where the track
+        # hands the direction back to the constant-velocity filter (see _update_turn)
+        self.x[3] = max(float(self.x[3]), 0.0)
         self.x[2] = wrap(float(self.x[2]))
         self.t = t
 

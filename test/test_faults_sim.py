@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from accompany_ros import bench, faults
-from accompany_ros.estimator import PersonEstimator
+from accompany_ros.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.geometry import wrap
 from accompany_ros.scenario import Scenario
 from accompany_ros.simworld import PoseSample, SensorParams, SimWorld, WorldParams
 
@@ -82,6 +83,29 @@ def test_estimator_holds_the_direction_walked_when_the_person_stops() -> None:
         est.update(t, s * math.cos(th) + ex, s * math.sin(th) + ey)
     assert abs(est.state().th - th) < 0.1
 
+
+
+def test_walking_direction_never_flips_as_the_person_stops() -> None:
+    """A filter lagging a stop overshoots it and its speed goes negative; read as walking
+    backwards that flipped the direction by pi and the robot drove round the person to
+    the other side (AmfiTrack faults, figure-8 end). A stop at 1 m/s^2, 3 cm noise, 30 %
+    lost, both the default and the AmfiTrack tracker: the direction stays the one walked."""
+    th = -2.5
+    for params in (EstimatorParams(), faults.AMFITRACK_ESTIMATOR):
+        for seed in range(6):
+            rng = np.random.default_rng(seed)
+            est = PersonEstimator(params, initial_heading=th)
+            worst = 0.0
+            for k in range(600):  # 3 s at 1 m/s, a 1 s stop at 1 m/s^2, then 2 s standing
+                t = k * 0.01
+                tb = min(max(t - 3.0, 0.0), 1.0)
+                s = min(t, 3.0) + tb - 0.5 * tb * tb
+                if rng.random() < 0.3:
+                    continue
+                ex, ey = rng.normal(0.0, 0.03, 2)
+                if est.update(t, s * math.cos(th) + ex, s * math.sin(th) + ey) and t > 1.0:
+                    worst = max(worst, abs(wrap(est.state(t).th - th)))
+            assert worst < 0.3, (params, seed, worst)
 
 def test_fault_sweep_small(capsys: pytest.CaptureFixture[str]) -> None:
     cfg = bench.default_config()

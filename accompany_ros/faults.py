@@ -17,11 +17,10 @@ Reported, clean vs. faulty (default 30 % random dropout, 100 ms latency, 3 cm no
 * P_fail on Table 4-style random placements (``bench.random_placements``), BD avoidance;
   must be within 5 points of the clean run.
 
-Known (measured): with ``limits.v_min = 0`` (no reversing) the faulty runs can leave the
-band when the person stops at the end of the walk: the latency-compensated track
-overshoots the stopping point by a few cm, the desired pose ends up behind the robot,
-and a robot that may not back up drives a loop to reach it. With ``v_min = -0.5`` T_uc
-stays 0. ``t_uc_walking`` reports the walk without that final stop.
+The person's final stop is part of the T_uc window: a tracker that overshoots the stop
+must not turn the walking direction round (it did: the robot, which may not reverse,
+drove round the person to the other side; see ``estimator.TurnTracker``).
+``t_uc_walking`` reports the walk without that final stop.
 
 Exit status 1 if a criterion fails, 2 for a bad argument.
 """

@@ -44,7 +44,7 @@ from .controller import AccompanyController
 from .estimator import EstimatorParams, PersonEstimator
 from .geometry import to_world
 from .metrics import COMFORT_BAND, compute, sample_dt, trial_verdict
-from .params import ControllerConfig
+from .params import ControllerConfig, config_dir, load_params_file
 from .safety import SafetyLimiter, SafetyParams
 from .scenario import RunLog, Scenario
 from .simworld import SOURCES, SensorParams, SimWorld, WorldParams
@@ -52,8 +52,12 @@ from .supervisor import OdomHistory, Supervisor, SupervisorParams
 
 #: P_fail may differ from the clean run by at most this much (fraction)
 PFAIL_TOLERANCE = 0.05
-#: a smoother person track for AmfiTrack's range-dependent noise (as the graph tests use)
-AMFITRACK_ESTIMATOR = EstimatorParams(accel_sigma=0.3, turn_tau=1.0)
+
+
+def amfitrack_estimator() -> EstimatorParams:
+    """The person tracker for AmfiTrack's range-dependent noise: ``config/amfitrack.yaml``,
+    the overlay the controller node loads on the robot."""
+    return load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml", "controller", "estimator.")
 
 
 class FaultsError(ValueError):
@@ -81,7 +85,7 @@ def run_with_sensing(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, 
     world = SimWorld(sc, sensor, WorldParams(step_hz=cfg.rate_hz, seed=seed))
     ctrl = AccompanyController(cfg)
     sup = Supervisor(SupervisorParams(), cfg.limits)
-    est = PersonEstimator(estimator or (AMFITRACK_ESTIMATOR if sensor.source == "amfitrack" else EstimatorParams()),
+    est = PersonEstimator(estimator or (amfitrack_estimator() if sensor.source == "amfitrack" else EstimatorParams()),
                           initial_heading=world.robot.th)
     lim = None if safety is None else SafetyLimiter(safety, cfg.limits, cfg.robot_radius)
     history = OdomHistory()
@@ -283,8 +287,6 @@ def soak(sim_seconds: float, out: Path, rate_factor: float = 0.0) -> dict[str, A
                                         "person": {"model": "figure8", "speed": 1.0, "laps": laps},
                                         "robot": {"start_relative": [0.0, 2.0, 0.0]}}))
     env = graph_env()
-    from .params import config_dir
-
     procs: dict[str, Any] = {}
     samples: dict[str, list[tuple[float, float]]] = {"record": [], "controller": [], "sim": []}
     t0 = time.monotonic()

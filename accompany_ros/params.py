@@ -297,11 +297,13 @@ def read_ros_params(path: Path, node: str) -> dict[str, Any]:
     return out
 
 
-def load_params_file(cls: type[T], path: Path, node: str) -> T:
+def load_params_file(cls: type[T], path: Path, node: str, prefix: str = "") -> T:
     """Build ``cls`` from a ROS 2 parameter file, ignoring names ``cls`` does not know
-    (the same file also carries the node's topic and frame parameters)."""
+    (the same file also carries the node's topic and frame parameters). With ``prefix``
+    only the names under it count, e.g. ``estimator.`` for :class:`EstimatorParams`."""
     known = {s.name for s in specs(cls)}
-    values = {k: v for k, v in read_ros_params(path, node).items() if k in known}
+    flat = read_ros_params(path, node)
+    values = {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix) and k[len(prefix):] in known}
     return build(cls, values)
 
 

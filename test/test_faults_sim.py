@@ -91,7 +91,7 @@ def test_walking_direction_never_flips_as_the_person_stops() -> None:
     the other side (AmfiTrack faults, figure-8 end). A stop at 1 m/s^2, 3 cm noise, 30 %
     lost, both the default and the AmfiTrack tracker: the direction stays the one walked."""
     th = -2.5
-    for params in (EstimatorParams(), faults.AMFITRACK_ESTIMATOR):
+    for params in (EstimatorParams(), faults.amfitrack_estimator()):
         for seed in range(6):
             rng = np.random.default_rng(seed)
             est = PersonEstimator(params, initial_heading=th)

@@ -18,7 +18,7 @@ import yaml
 
 from accompany_ros.demo import BagData, GraphRun, bag_metrics, read_bag, run_graph
 from accompany_ros.metrics import COMFORT_BAND, errors
-from accompany_ros.params import ControllerConfig
+from accompany_ros.params import ControllerConfig, config_dir, read_ros_params
 from accompany_ros.scenario import Scenario, run
 
 _ids = itertools.count()
@@ -33,8 +33,8 @@ def domain_id() -> int:
     return 1 + (os.getpid() * 7 + next(_ids)) % 200
 
 
-#: AmfiTrack's range-dependent noise needs a smoother person track than VICON
-AMFITRACK_ESTIMATOR = {"estimator.accel_sigma": 0.3, "estimator.turn_tau": 1.0}
+#: AmfiTrack's range-dependent noise needs a smoother person track than VICON: the shipped overlay
+AMFITRACK_ESTIMATOR = read_ros_params(config_dir() / "amfitrack.yaml", "controller")
 
 
 def graph(tmp: Path, scenario: str, source: str, **kw: object) -> tuple[GraphRun, BagData]:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from accompany_ros.params import config_dir
+from accompany_ros.estimator import EstimatorParams
+from accompany_ros.params import config_dir, load_params_file, read_ros_params
 
 BIN = Path(sys.executable).parent
 
@@ -54,3 +56,21 @@ def test_sim_refuses_a_missing_scenario() -> None:
     r = subprocess.run([str(BIN / "sim"), "--ros-args", "-p", "scenario:=nowhere"], env=_env(2),
                        capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nowhere" in r.stderr
+
+
+def test_amfitrack_overlay_loads_over_the_shipped_yaml() -> None:
+    """The beacon's tracker tuning is a second params file; it names only known estimator
+    parameters, differs from the defaults, and the node starts with it."""
+    overlay = config_dir() / "amfitrack.yaml"
+    flat = read_ros_params(overlay, "controller")
+    assert flat and all(k.startswith("estimator.") for k in flat)
+    est = load_params_file(EstimatorParams, overlay, "controller", "estimator.")
+    assert est != EstimatorParams() and {f"estimator.{k}" for k, v in dataclasses.asdict(est).items()
+                                         if v != getattr(EstimatorParams(), k)} == set(flat)
+    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"),
+           "--params-file", str(overlay)]
+    p = subprocess.Popen(cmd, env=_env(3), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(3.0)
+    p.terminate()
+    out, _ = p.communicate(timeout=15)
+    assert p.returncode == 0 and "controller ready" in out and "Traceback" not in out, out

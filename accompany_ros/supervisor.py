@@ -46,6 +46,7 @@ class SupervisorParams:
     odom_jump: float = param(1.0, "refuse odometry that moves faster than this many m per step", "m", 0.01, 100.0)
     stop_a: float = param(1.0, "deceleration of the stop ramp (capped by limits.a_max)", "m/s^2", 0.01, 50.0)
     stop_dw: float = param(3.0, "angular deceleration of the stop ramp (capped by limits.dw_max)", "rad/s^2", 0.01, 100.0)
+    avoid_hold: float = param(0.5, "stay 'avoiding' this long after the obstacle term let go", "s", 0.0, 10.0)
 
 
 #: reasons an input is refused; each is counted in diagnostics
@@ -138,8 +139,9 @@ class Supervisor:
         self.state = State.WAITING
         self.cmd = (0.0, 0.0)  # last published command
         self._need_reset = False
+        self._t_avoid: float | None = None  # last step with an active obstacle term
 
-    def tick(self, now: float, t_person: float | None, t_odom: float | None, avoiding: bool = False) -> Decision:
+    def tick(self, now: float, t_person: float | None, t_odom: float | None) -> Decision:
         """Decide this control step from the stamps of the latest valid inputs."""
         prev = self.state
         if t_odom is None:
@@ -151,7 +153,8 @@ class Supervisor:
         elif now - t_person > self.p.person_timeout:
             state = State.PERSON_LOST
         else:
-            state = State.AVOIDING if avoiding else State.ACCOMPANYING
+            # running: avoiding or not is refined after the step (set_avoiding)
+            state = prev if prev in (State.ACCOMPANYING, State.AVOIDING) else State.ACCOMPANYING
         run = state in (State.ACCOMPANYING, State.AVOIDING)
         if not run and prev in (State.ACCOMPANYING, State.AVOIDING):
             self._need_reset = True
@@ -161,11 +164,17 @@ class Supervisor:
         self.state = state
         return Decision(state, run, reset, state != prev)
 
-    def set_avoiding(self, avoiding: bool) -> bool:
-        """Refine a running state after the step; True if the state changed."""
+    def set_avoiding(self, avoiding: bool, now: float) -> bool:
+        """Refine a running state after the step; True if the state changed. The
+        avoidance term switches on and off from cycle to cycle while the robot's heading
+        grazes an obstacle's edge; "avoiding" is left only after ``avoid_hold`` without
+        it, so a pass is one state change (and one log line), not one per cycle."""
         if self.state not in (State.ACCOMPANYING, State.AVOIDING):
             return False
-        new = State.AVOIDING if avoiding else State.ACCOMPANYING
+        if avoiding:
+            self._t_avoid = now
+        held = self._t_avoid is not None and now - self._t_avoid < self.p.avoid_hold
+        new = State.AVOIDING if avoiding or (self.state == State.AVOIDING and held) else State.ACCOMPANYING
         changed = new != self.state
         self.state = new
         return changed

@@ -147,3 +147,64 @@ def test_a_rejected_change_leaves_the_controller_untouched_and_says_why() -> Non
         out, _ = proc.communicate(timeout=15)
     assert proc.returncode == 0 and "Traceback" not in out, out
     assert "parameters applied: rho_d" in out and out.count("parameters applied") == 1, out
+
+
+def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round() -> None:
+    """Motion capture can deliver the person before the base's first odometry. The track
+    must start facing the way the robot does (the person has not walked yet): started
+    earlier it faced 0 rad, put the desired pose on the person's other side, and the
+    robot drove a loop round them (2 of 5 demo runs left the comfort band for 2.3 s).
+    Here the person stands at the origin and the robot 1 m to their left, both facing
+    pi: nothing should move."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from accompany_ros.nodes.common import RELIABLE_QOS
+
+    domain = _domain()
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
+    proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("start_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    cmds: list[tuple[float, float]] = []
+    try:
+        person_pub = node.create_publisher(PoseStamped, "/human/pose", 10)
+        odom_pub = node.create_publisher(Odometry, "/odom", RELIABLE_QOS)
+        node.create_subscription(Twist, "/cmd_vel", lambda m: cmds.append((m.linear.x, m.angular.z)), RELIABLE_QOS)
+        end = time.monotonic() + 15.0
+        while (person_pub.get_subscription_count() == 0 or odom_pub.get_subscription_count() == 0) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert person_pub.get_subscription_count() and odom_pub.get_subscription_count()
+
+        def publish(odom: bool) -> None:
+            stamp = node.get_clock().now().to_msg()
+            p = PoseStamped()
+            p.header.stamp, p.header.frame_id = stamp, "odom"
+            person_pub.publish(p)  # standing at the origin
+            if odom:
+                o = Odometry()
+                o.header.stamp, o.header.frame_id = stamp, "odom"
+                o.pose.pose.position.y = -1.0  # 1 m to the left of a person facing pi
+                o.pose.pose.orientation.z, o.pose.pose.orientation.w = 1.0, 0.0  # facing pi
+                odom_pub.publish(o)
+
+        for k in range(250):  # 1 s of person poses alone, then 1.5 s with odometry, 100 Hz
+            publish(odom=k >= 100)
+            ex.spin_once(timeout_sec=0.0)
+            time.sleep(0.01)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        out, _ = proc.communicate(timeout=15)
+    assert proc.returncode == 0 and "Traceback" not in out, out
+    assert len(cmds) > 50, (len(cmds), out)
+    c = np.array(cmds)
+    assert np.abs(c[:, 0]).max() < 0.2 and np.abs(c[:, 1]).max() < 0.3, (np.abs(c).max(axis=0), out)

@@ -24,6 +24,20 @@ def test_states_and_reset_on_reacquire() -> None:
     assert d.state is State.ODOM_LOST and not d.run
 
 
+
+def test_avoiding_is_one_state_change_per_pass() -> None:
+    """The obstacle term flickers on and off while the heading grazes an obstacle's edge;
+    the state (and its log line) changes once on entry and once avoid_hold after it."""
+    s = Supervisor(SupervisorParams(avoid_hold=0.5), LimitParams())
+    changes = []
+    for k in range(300):  # 3 s at 100 Hz: the term flickers from 1.0 to 1.5 s, then is off
+        t = k * 0.01
+        d = s.tick(t, t, t)
+        changed = d.changed | s.set_avoiding(1.0 <= t < 1.5 and k % 2 == 0, t)
+        if changed:
+            changes.append((round(t, 2), s.state))
+    assert changes == [(0.0, State.ACCOMPANYING), (1.0, State.AVOIDING), (1.98, State.ACCOMPANYING)], changes
+
 def test_stop_ramp_within_limits() -> None:
     lim = LimitParams(a_max=1.5, dw_max=4.0)
     s = Supervisor(SupervisorParams(stop_a=1.0, stop_dw=3.0), lim)

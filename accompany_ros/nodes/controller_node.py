@@ -81,6 +81,7 @@ class ControllerNode(Node):
         self.person_gate = StampGate(sup_p.max_future)
         self.odom_gate = StampGate(sup_p.max_future)
         self.rejects: collections.Counter[str] = collections.Counter()
+        self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
         self.history = OdomHistory()
         self.robot: Pose | None = None
         self.robot_vel = (0.0, 0.0)
@@ -115,8 +116,14 @@ class ControllerNode(Node):
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
     def _reject(self, reason: str, what: str) -> None:
-        self.rejects[f"{what}_{reason}"] += 1
-        self.get_logger().warning(f"{what} refused: {reason}", throttle_duration_sec=WARN_THROTTLE)
+        key = f"{what}_{reason}"
+        self.rejects[key] += 1
+        # throttled per reason: one call site's throttle let a start-up refusal hide a
+        # beacon glitch seconds later
+        now = time.monotonic()
+        if now - self._warned.get(key, -math.inf) >= WARN_THROTTLE:
+            self._warned[key] = now
+            self.get_logger().warning(f"{what} refused: {reason} ({self.rejects[key]} so far)")
 
     # --- inputs ---------------------------------------------------------------------
     def _on_person(self, msg: PoseStamped) -> None:
@@ -140,8 +147,13 @@ class ControllerNode(Node):
                 return
             dx, dy = to_world(x, y, robot.th)
             x, y = robot.x + dx, robot.y + dy
-        if not self.estimator.initialised and self.robot is not None:
-            # until the person walks, assume they face the way the robot does
+        if not self.estimator.initialised:
+            # until the person walks, assume they face the way the robot does: a track
+            # started before the first odometry faced 0 rad and, with the robot facing
+            # the other way, put the desired pose on the person's other side
+            if self.robot is None:
+                self._reject("no_odom_at_stamp", "person")
+                return
             self.estimator.reset(initial_heading=self.robot.th)
         if not self.estimator.update(t, x, y):
             self._reject("jump", "person")
@@ -227,7 +239,7 @@ class ControllerNode(Node):
         self.step_ms.append((time.perf_counter() - t0) * 1e3)
         self.last_out = out
         self.sup.published(v, w)
-        if self.sup.set_avoiding(out.avoiding):
+        if self.sup.set_avoiding(out.avoiding, now):
             self.get_logger().info(f"state: {self.sup.state.value}")
         self._publish_cmd(v, w, now)
         self._periodic(now)

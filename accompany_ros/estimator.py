@@ -55,8 +55,8 @@ class EstimatorParams:
     max_predict: float = param(0.5, "longest extrapolation ahead of the last sample", "s", 0.0, 5.0)
     heading_sigmas: float = param(3.0, "also hold the direction while the speed is below this many velocity "
                                   "standard deviations (the direction of a noisy velocity is noise)", "", 0.0, 10.0)
-    stop_window: float = param(0.5, "on stopping, hold the direction of the track's displacement over this "
-                               "last stretch (0 = hold the last velocity direction)", "s", 0.0, 5.0)
+    stop_window: float = param(2.0, "on stopping, hold the direction of the last STOP_DISPLACEMENT walked "
+                               "within this window (0 = hold the last velocity direction)", "s", 0.0, 10.0)
     turn_model_speed: float = param(0.5, "start the coordinated-turn model above this walking speed "
                                     "(above max_speed: never)", "m/s", 0.05, 20.0)
     speed_sigma: float = param(1.0, "white-noise acceleration along the walk in the turn model", "m/s^2",
@@ -64,8 +64,11 @@ class EstimatorParams:
     turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
 
 
-#: shortest displacement whose direction is trusted as the stopping direction (m)
-STOP_DISPLACEMENT = 0.15
+#: on stopping, the direction of this last stretch walked is held (m): long against the
+#: track's position noise, short against the walk's curvature
+STOP_DISPLACEMENT = 0.3
+#: a standing track starts moving again above this multiple of the hold speed
+RESUME_FACTOR = 1.5
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
 
@@ -151,6 +154,8 @@ class PersonEstimator:
         self.turn_rate = 0.0
         self.rejected_in_row = 0
         self.turn = None
+        self._moving = False
+        self._trail.clear()
         if initial_heading is not None:
             self.heading = initial_heading
 
@@ -223,14 +228,17 @@ class PersonEstimator:
                 self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
 
     def _hold_stop_direction(self) -> None:
-        """The direction of the last stretch walked: the velocity's direction is noisiest
-        exactly when the person slows down, the displacement's is not."""
-        if len(self._trail) < 2:
-            return
-        (_, x0, y0), (_, x1, y1) = self._trail[0], self._trail[-1]
-        if math.hypot(x1 - x0, y1 - y0) >= STOP_DISPLACEMENT:
-            self.heading = math.atan2(y1 - y0, x1 - x0)
-        self._trail.clear()
+        """The direction of the last STOP_DISPLACEMENT walked: the velocity's direction
+        (and the turn model's, whose speed goes to zero) is noisiest exactly when the
+        person slows down, the displacement's is not. A fixed time window was too short
+        for a slow final stretch (1 m/s^2 stops cover 0.125 m in their last 0.5 s), so
+        the direction fell back to a heading already swung by noise (0.58 rad off)."""
+        if self._trail:
+            _, x1, y1 = self._trail[-1]
+            for _, x0, y0 in reversed(self._trail):
+                if math.hypot(x1 - x0, y1 - y0) >= STOP_DISPLACEMENT:
+                    self.heading = math.atan2(y1 - y0, x1 - x0)
+                    break
 
     def _hold_below(self) -> float:
         """Speed below which the walking direction is held (m/s)."""
@@ -239,7 +247,11 @@ class PersonEstimator:
 
     def _update_heading(self, dt: float) -> None:
         vx, vy = float(self.x[2]), float(self.x[3])
-        if math.hypot(vx, vy) < self._hold_below():
+        speed, hold = math.hypot(vx, vy), self._hold_below()
+        # a standing track resumes only above RESUME_FACTOR x the hold speed: a stop's
+        # speed hovers about the threshold, and each restart took the direction of a
+        # noisy near-zero velocity (then held it: 0.58 rad off at the figure-8's end)
+        if speed < hold or (not self._moving and speed < RESUME_FACTOR * hold):
             # standing (or too uncertain to tell): hold the direction, let the turn rate decay
             if self._moving:
                 self._moving = False

@@ -12,7 +12,7 @@ left":
 The derivatives are finite differences passed through a first-order low-pass with time
 constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 Hz).
 A target less than HOLD_RADIUS behind the robot while the reference stands still (a
-person who has stopped, the robot or the estimate overshooting a little) is held rather
+person who has stopped, the robot or the estimate overshooting the stop) is held rather
 than steered to: with no reverse allowed (v_min = 0) the PD would turn the robot round
 and drive a loop; it only aligns its heading (sigma, when enabled).
 
@@ -33,8 +33,10 @@ from .params import InnerLoopParams
 
 #: below this reference speed a target just behind the robot is held, not driven to, m/s
 HOLD_SPEED = 0.2
-#: "just behind": within this distance, m
-HOLD_RADIUS = 0.5
+#: "just behind": within this distance, m. A robot that decelerates after a person who
+#: stopped ends up to ~0.5 m past its target under sensing latency; at 0.5 m it drove
+#: a loop round (2.3 rad off the person's heading at the figure-8's end)
+HOLD_RADIUS = 1.0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -118,3 +118,26 @@ def test_turn_model_removes_the_lag_on_a_curve() -> None:
     without = _circle_heading_errors(EstimatorParams(turn_model_speed=20.0), 0.03, 4)
     assert abs(with_turn.mean()) < 0.01 < abs(without.mean()) / 2.0  # bias, rad (lag x turn rate)
     assert np.sqrt(np.mean(with_turn**2)) < 0.5 * np.sqrt(np.mean(without**2))
+
+
+def test_direction_held_after_a_stop_is_the_one_walked() -> None:
+    """A 1 m/s^2 stop with 3 cm noise and 30 % of the samples lost, 12 seeds: the held
+    direction is the last 0.3 m walked, and a speed hovering about the hold threshold
+    does not restart the track with a noisy direction (the half-second displacement and
+    no hysteresis held up to 0.30 rad off here, 0.58 at the figure-8's end)."""
+    worst = 0.0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        est = PersonEstimator(initial_heading=0.0)
+        x, v = 0.0, 1.0
+        for k in range(700):  # 4 s walking along +x, the stop, then standing
+            t = k * 0.01
+            if t > 4.0:
+                v = max(v - 0.01, 0.0)
+            x += v * 0.01
+            if rng.random() < 0.3:
+                continue
+            ex, ey = rng.normal(0.0, 0.03, 2)
+            est.update(t, x + ex, ey)
+        worst = max(worst, abs(wrap(est.state().th)))
+    assert worst < 0.15, worst

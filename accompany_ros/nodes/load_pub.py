@@ -82,7 +82,9 @@ class LoadPub(Node):
 def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     assert isinstance(node, LoadPub)
     end = time.monotonic() + node.opts.wait
-    while time.monotonic() < end and any(node.count_subscribers(t) == 0 for t in node.rates):
+    # matched at the writer, not merely seen in the graph: a subscriber discovered but
+    # not yet matched misses the first messages of a volatile topic
+    while time.monotonic() < end and any(node.pubs[t].get_subscription_count() == 0 for t in node.rates):
         executor.spin_once(timeout_sec=0.05)
     if node.opts.log:  # tells a test the moment publishing starts
         Path(node.opts.log + ".started").write_text(str(time.time()))

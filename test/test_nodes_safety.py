@@ -3,11 +3,14 @@ run-time parameter validation (real ``sim``, ``controller`` and ``record`` proce
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -42,6 +45,35 @@ def _cmd_stream(bag: Path) -> tuple[np.ndarray, np.ndarray]:
     keys = sorted(by_stamp)
     return np.array(keys) * 1e-9, np.array([by_stamp[k] for k in keys])
 
+
+
+@contextlib.contextmanager
+def _controller_with_probe(name: str) -> Iterator[tuple[Any, Any, list[str]]]:
+    """A real controller process (shipped YAML, wall clock) and an rclpy probe node on
+    its own domain; yields (node, executor, out) and fills ``out`` with the controller's
+    output after a SIGTERM, which must end it cleanly."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    domain = _domain()
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
+    proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    out: list[str] = []
+    try:
+        yield node, ex, out
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        out.append(proc.communicate(timeout=15)[0])
+    assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
 
 def test_odometry_stops_then_the_robot_stops(tmp_path: Path) -> None:
     dead = 6.0
@@ -100,31 +132,19 @@ def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: st
 
 
 def test_a_rejected_change_leaves_the_controller_untouched_and_says_why() -> None:
-    import rclpy
     from rcl_interfaces.srv import GetParameters, SetParameters
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    domain = _domain()
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
-    proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node("param_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    with _controller_with_probe("param_probe") as (node, ex, out):
 
-    def call(client: object, req: object) -> object:
-        fut = client.call_async(req)  # type: ignore[attr-defined]
-        end = time.monotonic() + 10.0
-        while not fut.done() and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        assert fut.done()
-        return fut.result()
+        def call(client: object, req: object) -> object:
+            fut = client.call_async(req)  # type: ignore[attr-defined]
+            end = time.monotonic() + 10.0
+            while not fut.done() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+            assert fut.done()
+            return fut.result()
 
-    try:
         setp = node.create_client(SetParameters, "/controller/set_parameters")
         getp = node.create_client(GetParameters, "/controller/get_parameters")
         assert setp.wait_for_service(timeout_sec=15.0) and getp.wait_for_service(timeout_sec=5.0)
@@ -140,14 +160,7 @@ def test_a_rejected_change_leaves_the_controller_untouched_and_says_why() -> Non
         assert vals == [1.0, "admittance", 0.45, 0.45]
         ok = SetParameters.Request(parameters=[Parameter("rho_d", value=1.2).to_parameter_msg()])
         assert call(setp, ok).results[0].successful  # type: ignore[attr-defined]
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        out, _ = proc.communicate(timeout=15)
-    assert proc.returncode == 0 and "Traceback" not in out, out
-    assert "parameters applied: rho_d" in out and out.count("parameters applied") == 1, out
-
+    assert "parameters applied: rho_d" in out[0] and out[0].count("parameters applied") == 1, out[0]
 
 def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round() -> None:
     """Motion capture can deliver the person before the base's first odometry. The track
@@ -156,25 +169,13 @@ def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round()
     robot drove a loop round them (2 of 5 demo runs left the comfort band for 2.3 s).
     Here the person stands at the origin and the robot 1 m to their left, both facing
     pi: nothing should move."""
-    import rclpy
     from geometry_msgs.msg import PoseStamped, Twist
     from nav_msgs.msg import Odometry
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
     from accompany_ros.nodes.common import RELIABLE_QOS
 
-    domain = _domain()
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
-    proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node("start_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     cmds: list[tuple[float, float]] = []
-    try:
+    with _controller_with_probe("start_probe") as (node, ex, out):
         person_pub = node.create_publisher(PoseStamped, "/human/pose", 10)
         odom_pub = node.create_publisher(Odometry, "/odom", RELIABLE_QOS)
         node.create_subscription(Twist, "/cmd_vel", lambda m: cmds.append((m.linear.x, m.angular.z)), RELIABLE_QOS)
@@ -199,12 +200,6 @@ def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round()
             publish(odom=k >= 100)
             ex.spin_once(timeout_sec=0.0)
             time.sleep(0.01)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        out, _ = proc.communicate(timeout=15)
-    assert proc.returncode == 0 and "Traceback" not in out, out
-    assert len(cmds) > 50, (len(cmds), out)
+    assert len(cmds) > 50, (len(cmds), out[0])
     c = np.array(cmds)
-    assert np.abs(c[:, 0]).max() < 0.2 and np.abs(c[:, 1]).max() < 0.3, (np.abs(c).max(axis=0), out)
+    assert np.abs(c[:, 0]).max() < 0.2 and np.abs(c[:, 1]).max() < 0.3, (np.abs(c).max(axis=0), out[0])

@@ -5,7 +5,9 @@ A constant-velocity Kalman filter on (x, y, vx, vy) with white-acceleration proc
 handles irregular sample intervals (AmfiTrack at ~60 Hz with dropouts, VICON at 100 Hz).
 The walking direction is the direction of the filtered velocity while the person moves
 faster than ``heading_speed``; below it the last direction is held (a standing person
-keeps facing the same way, and a noisy near-zero velocity has no meaningful direction).
+keeps facing the same way, and a noisy near-zero velocity has no meaningful direction):
+on stopping, the direction of the last STOP_DISPLACEMENT walked, and a standing track
+walks again only above RESUME_FACTOR times that speed.
 
 On curves that direction lags: a constant-velocity filter needs a velocity error to follow a
 turning walk (about 0.2 s of lag, 0.05-0.1 rad on the figure-8), and differencing it for
@@ -284,6 +286,5 @@ class PersonEstimator:
             raise RuntimeError("no person measurement yet")
         dt = 0.0 if t is None else min(max(t - self.t, 0.0), self.p.max_predict)
         x, y, vx, vy = (float(v) for v in self.x)
-        moving = math.hypot(vx, vy) >= self._hold_below()
-        w = self.turn_rate if moving else 0.0
+        w = self.turn_rate if self._moving else 0.0
         return PersonState(x + vx * dt, y + vy * dt, wrap(self.heading + w * dt), vx, vy, w)

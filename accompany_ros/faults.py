@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -54,6 +55,7 @@ from .supervisor import OdomHistory, Supervisor, SupervisorParams
 PFAIL_TOLERANCE = 0.05
 
 
+@functools.cache
 def amfitrack_estimator() -> EstimatorParams:
     """The person tracker for AmfiTrack's range-dependent noise: ``config/amfitrack.yaml``,
     the overlay the controller node loads on the robot."""

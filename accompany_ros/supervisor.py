@@ -4,7 +4,7 @@ States::
 
     waiting       no valid person pose yet (or no odometry yet): hold still
     accompanying  fresh person and odometry: run the controller
-    avoiding      as accompanying, with an obstacle term active
+    avoiding      as accompanying, with an obstacle term active (or within ``avoid_hold`` of it)
     person_lost   no valid person pose for ``person_timeout``: brake to a stop, hold
     odom_lost     no odometry for ``odom_timeout``: brake to a stop, hold
 

@@ -1,8 +1,11 @@
 """accompany_ros: side-by-side human accompanying for a differential-drive robot.
 
-The modules in this package (except :mod:`accompany_ros.nodes`) are a plain numpy
-library: they never import rclpy, so the control law, models and metrics run in-process,
-in benchmarks and in offline evaluators exactly as they run on the robot.
+Layers, each importing only those before it: ``core`` (the paper's control law,
+baselines, metrics, parameters), ``runtime`` (person estimator, supervisor, safety
+limiter and the sensing-to-command pipeline), ``sim`` (base, person and sensor models,
+scenarios, the in-process runner), ``nodes`` (the ROS 2 adapters, the only users of
+rclpy besides ``bench``), ``bench`` (tables, sweeps, the process graph); ``evaluate``
+(rosbag2 evaluators) needs ``core`` only.
 """
 
 __version__ = "0.1.0"

@@ -6,9 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-
-class UsageError(Exception):
-    """A user mistake: printed as one line, exit code 2."""
+from accompany_ros.core.errors import AccompanyError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -18,15 +16,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import bench, demo, faults
-    from .evaluate import cli as eval_cli
+    from accompany_ros.bench import demo, faults, soak, tables
+    from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     bsub = sub.add_parser("bench", help="benchmarks and the paper's tables").add_subparsers(
         dest="bench", required=True, parser_class=_Parser)
-    bench.add_parsers(bsub)
+    tables.add_parsers(bsub)
     be = bsub.add_parser("eval", help="bag evaluation speed against rosbags' raw iteration")
     eval_cli.add_bench_eval_arguments(be)
     be.set_defaults(func=eval_cli.run_bench_eval)
@@ -36,9 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--json", action="store_true", help="print one JSON object")
     bl.set_defaults(func=_latency)
     faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
-    faults.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
+    soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
 
-    bench.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
+    tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
     ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
     eval_cli.add_eval_arguments(ev)
     ev.set_defaults(func=eval_cli.run_eval)
@@ -51,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _latency(args: argparse.Namespace) -> int:
-    from .nodes import bench_latency  # imports rclpy: only when asked for
+    from accompany_ros.bench import latency as bench_latency  # imports rclpy: only when asked for
 
     return int(bench_latency.run_latency(args))
 
@@ -61,12 +59,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except UsageError as err:
+    except AccompanyError as err:  # a user mistake or bad input; anything else is a bug
         print(f"accompany: {err}", file=sys.stderr)
-        return 2
-    except ValueError as err:  # our error classes derive from ValueError
-        print(f"accompany: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # output piped into head & co.

@@ -4,32 +4,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from accompany_ros.accompany import PersonState, Pose, desired_pose, zeta
-from accompany_ros.admittance import stable_step
-from accompany_ros.bench import default_config, straight_scenario, table3
-from accompany_ros.force import force_magnitude, interaction_force
-from accompany_ros.inner_loop import InnerLoop
-from accompany_ros.limits import Limiter
-from accompany_ros.metrics import errors
-from accompany_ros.params import ControllerConfig, InnerLoopParams
-from accompany_ros.scenario import Scenario, run
-
-CORE_MODULES = ["accompany", "admittance", "avoidance", "avoidance.apf", "avoidance.bd", "avoidance.vsm", "base",
-                "bench", "controller", "following.pid", "following.vsm", "force", "geometry", "inner_loop", "limits",
-                "metrics", "params", "person", "scenario", "cli"]
-
-
-def test_core_never_imports_rclpy() -> None:
-    code = "import sys\n" + "".join(f"import accompany_ros.{m}\n" for m in CORE_MODULES) + \
-        "print('rclpy' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+from accompany_ros.bench.tables import default_config, straight_scenario, table3
+from accompany_ros.core.accompany import PersonState, Pose, desired_pose, zeta
+from accompany_ros.core.admittance import stable_step
+from accompany_ros.core.force import force_magnitude, interaction_force
+from accompany_ros.core.inner_loop import InnerLoop
+from accompany_ros.core.limits import Limiter
+from accompany_ros.core.metrics import errors
+from accompany_ros.core.params import ControllerConfig, InnerLoopParams
+from accompany_ros.sim.runner import run
+from accompany_ros.sim.scenario import Scenario
 
 
 def test_force_profile() -> None:

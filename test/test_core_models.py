@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from accompany_ros.accompany import Pose
-from accompany_ros.base import DiffDriveBase, integrate_unicycle
-from accompany_ros.metrics import compute, t_uncomfortable, trial_verdict
-from accompany_ros.params import BaseParams, ControllerConfig, ParameterError, build, config_dir, load_params_file
-from accompany_ros.person import PathWalk, TrackWalk, figure8_points
-from accompany_ros.scenario import Scenario, ScenarioError
+from accompany_ros.core.accompany import Pose
+from accompany_ros.core.metrics import compute, t_uncomfortable, trial_verdict
+from accompany_ros.core.params import BaseParams, ControllerConfig, ParameterError, build, config_dir, load_params_file
+from accompany_ros.sim.base import DiffDriveBase, integrate_unicycle
+from accompany_ros.sim.person import PathWalk, TrackWalk, figure8_points
+from accompany_ros.sim.scenario import Scenario, ScenarioError
 
 ZARA = Path(__file__).resolve().parents[2] / "shared" / "data" / "pedestrians" / "crowds_zara01.txt"
 

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from accompany_ros.estimator import EstimatorParams, PersonEstimator
-from accompany_ros.geometry import wrap
+from accompany_ros.core.geometry import wrap
+from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
 
 
 def _irregular_times(duration: float, rate: float, seed: int = 0) -> np.ndarray:

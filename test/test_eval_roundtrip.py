@@ -17,28 +17,30 @@ from typing import Any
 import numpy as np
 import pytest
 
+from accompany_ros.core.metrics import trial_verdict
+from accompany_ros.core.params import ControllerConfig, config_dir
+from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate import EvalOptions, aggregate, evaluate_bag
 from accompany_ros.evaluate.evaluator import flat_metrics
 from accompany_ros.evaluate.synth import our_topics, write_bag
-from accompany_ros.metrics import trial_verdict
-from accompany_ros.params import ControllerConfig, config_dir
-from accompany_ros.scenario import RunLog, Scenario, run
+from accompany_ros.sim.runner import run
+from accompany_ros.sim.scenario import Scenario
 
 EXACT = dict(rel=1e-6, abs=1e-6)
 HEADING_TOL = 0.005  # rad, estimated vs true walking direction (E_RMS alpha, beta)
 
 
 @pytest.fixture(scope="module")
-def figure8() -> RunLog:
+def figure8() -> Trajectory:
     return run(Scenario.load(config_dir() / "scenarios" / "figure8.yaml"), ControllerConfig())
 
 
 @pytest.fixture(scope="module")
-def figure8_obstacles() -> RunLog:
+def figure8_obstacles() -> Trajectory:
     return run(Scenario.load(config_dir() / "scenarios" / "figure8_obstacles.yaml"), ControllerConfig())
 
 
-def _bag(tmp: Path, log: RunLog, name: str = "bag", **kw: Any) -> Path:
+def _bag(tmp: Path, log: Trajectory, name: str = "bag", **kw: Any) -> Path:
     storage = kw.pop("storage", "mcap")
     compression = kw.pop("compression", None)
     topics = our_topics(log.t, log.robot, log.person, log.cmd, **kw)
@@ -60,7 +62,7 @@ def _compare(got: dict[str, Any], ref: dict[str, Any], heading_tol: float | None
             assert g[k] == pytest.approx(v, **EXACT), k
 
 
-def test_round_trip_true_heading(tmp_path: Path, figure8: RunLog) -> None:
+def test_round_trip_true_heading(tmp_path: Path, figure8: Trajectory) -> None:
     res = evaluate_bag(_bag(tmp_path, figure8), EvalOptions(person_heading="pose", start_at_rest=True))
     assert res.ok, res.problems
     assert res.time_source == "header"
@@ -69,7 +71,7 @@ def test_round_trip_true_heading(tmp_path: Path, figure8: RunLog) -> None:
     _compare(res.metrics or {}, figure8.metrics().to_dict())
 
 
-def test_round_trip_estimated_heading(tmp_path: Path, figure8: RunLog) -> None:
+def test_round_trip_estimated_heading(tmp_path: Path, figure8: Trajectory) -> None:
     res = evaluate_bag(_bag(tmp_path, figure8), EvalOptions(start_at_rest=True))
     assert res.ok, res.problems
     _compare(res.metrics or {}, figure8.metrics().to_dict(), heading_tol=HEADING_TOL)
@@ -83,7 +85,7 @@ def test_round_trip_estimated_heading(tmp_path: Path, figure8: RunLog) -> None:
     {"cmd_stamped": True},
     {"person_frame": "base_link"},
 ])
-def test_storage_and_topic_variants(tmp_path: Path, figure8: RunLog, variant: dict[str, Any]) -> None:
+def test_storage_and_topic_variants(tmp_path: Path, figure8: Trajectory, variant: dict[str, Any]) -> None:
     res = evaluate_bag(_bag(tmp_path, figure8, **variant), EvalOptions(person_heading="pose", start_at_rest=True))
     assert res.ok, res.problems
     if "storage" in variant:
@@ -97,7 +99,7 @@ def test_storage_and_topic_variants(tmp_path: Path, figure8: RunLog, variant: di
     _compare(res.metrics or {}, figure8.metrics().to_dict())
 
 
-def test_bare_mcap(tmp_path: Path, figure8: RunLog) -> None:
+def test_bare_mcap(tmp_path: Path, figure8: Trajectory) -> None:
     bag = _bag(tmp_path, figure8)
     bare = tmp_path / "bare.mcap"
     shutil.copy(next(bag.glob("*.mcap")), bare)
@@ -106,7 +108,7 @@ def test_bare_mcap(tmp_path: Path, figure8: RunLog) -> None:
     _compare(res.metrics or {}, figure8.metrics().to_dict())
 
 
-def test_without_start_at_rest_v_rms_skips_the_first_jump(tmp_path: Path, figure8: RunLog) -> None:
+def test_without_start_at_rest_v_rms_skips_the_first_jump(tmp_path: Path, figure8: Trajectory) -> None:
     res = evaluate_bag(_bag(tmp_path, figure8), EvalOptions(person_heading="pose"))
     assert res.metrics is not None
     ref = figure8.metrics().v_rms
@@ -114,7 +116,7 @@ def test_without_start_at_rest_v_rms_skips_the_first_jump(tmp_path: Path, figure
     assert res.metrics["v_rms"]["v"] == pytest.approx(ref["v"], rel=0.05)
 
 
-def test_obstacle_trials_and_aggregate(tmp_path: Path, figure8: RunLog, figure8_obstacles: RunLog) -> None:
+def test_obstacle_trials_and_aggregate(tmp_path: Path, figure8: Trajectory, figure8_obstacles: Trajectory) -> None:
     log = figure8_obstacles
     with_obs = _bag(tmp_path, log, "trial", obstacles=log.obstacles)
     plain = _bag(tmp_path, figure8, "plain")

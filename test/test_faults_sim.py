@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from accompany_ros import bench, faults
-from accompany_ros.estimator import EstimatorParams, PersonEstimator
-from accompany_ros.geometry import wrap
-from accompany_ros.scenario import Scenario
-from accompany_ros.simworld import PoseSample, SensorParams, SimWorld, WorldParams
+from accompany_ros.bench import faults, tables
+from accompany_ros.core.geometry import wrap
+from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.sim.runner import amfitrack_estimator, run_sensed
+from accompany_ros.sim.scenario import Scenario
+from accompany_ros.sim.world import PoseSample, SensorParams, SimWorld, WorldParams
 
 STRAIGHT = Scenario.from_dict({"duration": 10.0, "side": "left", "person": {"model": "straight", "start": [1.0, 0.0, 0.0]},
                                "robot": {"start": [1.0, 1.0, 0.0]}})
@@ -91,7 +92,7 @@ def test_walking_direction_never_flips_as_the_person_stops() -> None:
     the other side (AmfiTrack faults, figure-8 end). A stop at 1 m/s^2, 3 cm noise, 30 %
     lost, both the default and the AmfiTrack tracker: the direction stays the one walked."""
     th = -2.5
-    for params in (EstimatorParams(), faults.amfitrack_estimator()):
+    for params in (EstimatorParams(), amfitrack_estimator()):
         for seed in range(6):
             rng = np.random.default_rng(seed)
             est = PersonEstimator(params, initial_heading=th)
@@ -108,8 +109,8 @@ def test_walking_direction_never_flips_as_the_person_stops() -> None:
             assert worst < 0.3, (params, seed, worst)
 
 def test_fault_sweep_small(capsys: pytest.CaptureFixture[str]) -> None:
-    cfg = bench.default_config()
-    log = faults.run_with_sensing(bench.straight_scenario("left", (0.0, 2.0, 0.0)), cfg,
+    cfg = tables.default_config()
+    log = run_sensed(tables.straight_scenario("left", (0.0, 2.0, 0.0)), cfg,
                                   faults.Faults().sensor("vicon", True), seed=1)
     conv, _, t_uc = faults.t_uc_after_convergence(log)
     assert conv and t_uc == 0.0
@@ -123,11 +124,11 @@ def test_sensing_noise_does_not_push_the_robot_outward() -> None:
     """The interaction force acts on the admittance filter's own pose, so a robot that
     wobbles about rho_d under pose noise gets no one-sided push. Evaluated at the measured
     robot, 5 cm of noise biased rho by +1.6 to +2.1 cm on this walk; now within 0.3 cm."""
-    cfg = bench.default_config()
+    cfg = tables.default_config()
     sc = Scenario.from_dict({"duration": 40.0, "side": "left", "robot": {"start": [1.0, 1.0, 0.0]},
                              "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]}})
     for seed in range(3):
-        log = faults.run_with_sensing(sc, cfg, SensorParams(source="vicon", noise=0.05), seed)
+        log = run_sensed(sc, cfg, SensorParams(source="vicon", noise=0.05), seed)
         rho = np.hypot(*(log.robot[:, :2] - log.person[:, :2]).T)
         walking = (log.t > 5.0) & (log.t < 35.0)
         assert abs(float(np.mean(rho[walking])) - cfg.rho_d) < 0.008, seed

@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from accompany_ros.estimator import EstimatorParams
-from accompany_ros.params import config_dir, load_params_file, read_ros_params
+from accompany_ros.core.params import config_dir, load_params_file, read_ros_params
+from accompany_ros.runtime.estimator import EstimatorParams
 
 BIN = Path(sys.executable).parent
 

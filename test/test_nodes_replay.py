@@ -10,7 +10,7 @@ from pathlib import Path
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from accompany_ros.demo import bin_dir, graph_env
+from accompany_ros.bench.graph import bin_dir, graph_env
 
 N, RATE = 100, 50.0  # messages, Hz: a 2 s bag
 

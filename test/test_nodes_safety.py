@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import yaml
 
-from accompany_ros.avoidance import clearance
-from accompany_ros.demo import read_bag, run_graph
-from accompany_ros.params import ControllerConfig, config_dir
-from accompany_ros.safety import SafetyParams
+from accompany_ros.bench.graph import read_bag, run_graph
+from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.params import ControllerConfig, config_dir
+from accompany_ros.runtime.safety import SafetyParams
 
 CFG = ControllerConfig()
 SCENARIOS = Path(__file__).parents[1] / "config" / "scenarios"
@@ -99,7 +99,7 @@ def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
                   sim={"seed": 3, "glitch_at": glitch, "glitch_size": 2.0})
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
     assert "person refused: jump" in r.logs["controller"]
-    d = read_bag(r.bag, CFG.obstacle_radius)
+    d = read_bag(r.bag, CFG).log
     before = (d.t > glitch - 3.0) & (d.t < glitch - 0.05)
     after = (d.t >= glitch) & (d.t < glitch + 1.5)
     ref = np.median(d.cmd[before], axis=0)
@@ -120,7 +120,7 @@ def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: st
     r = run_graph(str(f), tmp_path / "run", source="vicon", domain_id=_domain(),
                   controller={"method": method, "avoidance": avoidance})
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
-    data = read_bag(r.bag, CFG.obstacle_radius)
+    data = read_bag(r.bag, CFG).log
     rho = np.hypot(*(data.robot[:, :2] - data.person[:, :2]).T)
     clear = clearance(data.robot[:, :2], np.array([post]), CFG.robot_radius)
     p = SafetyParams()

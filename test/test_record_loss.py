@@ -34,7 +34,7 @@ def _record(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen[bytes
 
 
 def _publisher(env: dict[str, str], log: Path, duration: float, factor: float) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "accompany_ros.nodes.load_pub", "--factor", str(factor),
+    return subprocess.Popen([sys.executable, "-m", "accompany_ros.bench.load_pub", "--factor", str(factor),
                              "--duration", str(duration), "--log", str(log)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 

@@ -11,14 +11,14 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from accompany_ros import bench
-from accompany_ros.accompany import PersonState, Pose
-from accompany_ros.avoidance import clearance
-from accompany_ros.params import METHODS, LimitParams
-from accompany_ros.safety import SafetyLimiter, SafetyParams, stopping_speed
-from accompany_ros.scenario import run
+from accompany_ros.bench import tables
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.params import METHODS, LimitParams
+from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams, stopping_speed
+from accompany_ros.sim.runner import run
 
-CFG = bench.default_config()
+CFG = tables.default_config()
 SAFETY = SafetyParams()
 EPS = 1e-9
 
@@ -76,8 +76,8 @@ def test_non_finite_command_and_limits() -> None:
 
 def _check_run(method: str, avoidance: str, placement: tuple[float, float]) -> tuple[float, float]:
     cfg = dataclasses.replace(CFG, method=method, avoidance=avoidance)
-    obs = np.array([[placement[0], placement[1], bench.OBSTACLE_RADIUS]])
-    sc = bench.figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
+    obs = np.array([[placement[0], placement[1], tables.OBSTACLE_RADIUS]])
+    sc = tables.figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
     log = run(sc, cfg, safety=SafetyLimiter(SAFETY, cfg.limits, cfg.robot_radius))
     lim = cfg.limits
     v, w = log.cmd[:, 0], log.cmd[:, 1]
@@ -92,7 +92,7 @@ def _check_run(method: str, avoidance: str, placement: tuple[float, float]) -> t
 
 
 def test_every_method_keeps_the_minima_on_the_paper_placements() -> None:
-    jobs = [(m, a, p) for m in METHODS for a in bench.TABLE4_METHODS for p in bench.snap_paper_placements(CFG)]
+    jobs = [(m, a, p) for m in METHODS for a in tables.TABLE4_METHODS for p in tables.snap_paper_placements(CFG)]
     with ProcessPoolExecutor(max_workers=min(os.cpu_count() or 1, 4)) as ex:  # 120 runs of 60 s
         results = list(ex.map(_check_run, *zip(*jobs, strict=True)))
     worst: dict[tuple[str, str], tuple[float, float]] = {}
@@ -105,7 +105,7 @@ def test_every_method_keeps_the_minima_on_the_paper_placements() -> None:
 
 
 def test_shipped_yaml_carries_the_safety_defaults() -> None:
-    from accompany_ros.params import build, config_dir, read_ros_params
+    from accompany_ros.core.params import build, config_dir, read_ros_params
 
     flat = read_ros_params(config_dir() / "controller.yaml", "controller")
     got = build(SafetyParams, {k[len("safety."):]: v for k, v in flat.items() if k.startswith("safety.")})

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from accompany_ros.accompany import Pose
-from accompany_ros.params import LimitParams
-from accompany_ros.supervisor import OdomHistory, StampGate, State, Supervisor, SupervisorParams
+from accompany_ros.core.accompany import Pose
+from accompany_ros.core.params import LimitParams
+from accompany_ros.runtime.supervisor import OdomHistory, StampGate, State, Supervisor, SupervisorParams
 
 
 def test_states_and_reset_on_reacquire() -> None:

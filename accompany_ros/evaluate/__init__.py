@@ -7,7 +7,7 @@ results as a table, JSON, CSV, PNG figures and an HTML report.
 
 from __future__ import annotations
 
-from .errors import EvalArgumentError, EvalError
-from .evaluator import BagResult, EvalOptions, aggregate, evaluate_bag, evaluate_many
+from accompany_ros.evaluate.errors import EvalArgumentError, EvalError
+from accompany_ros.evaluate.evaluator import BagResult, EvalOptions, aggregate, evaluate_bag, evaluate_many
 
 __all__ = ["BagResult", "EvalArgumentError", "EvalError", "EvalOptions", "aggregate", "evaluate_bag", "evaluate_many"]

@@ -50,7 +50,7 @@ class BenchResult:
 
 
 def write_long_bag(path: Path, duration: float) -> int:
-    from .synth import long_run, our_topics, write_bag
+    from accompany_ros.evaluate.synth import long_run, our_topics, write_bag
 
     tc, robot, person, cmd, tp, tr = long_run(duration)
     topics = our_topics(tc, robot, person, cmd, person_t=tp, robot_t=tr)
@@ -62,7 +62,7 @@ def measure(mode: str, path: Path) -> dict[str, Any]:
     """One measurement in this process (called in a subprocess by :func:`run`)."""
     from rosbags.highlevel import AnyReader
 
-    from .evaluator import EvalOptions, evaluate_bag
+    from accompany_ros.evaluate.evaluator import EvalOptions, evaluate_bag
 
     t0 = time.perf_counter()
     n = 0

@@ -13,9 +13,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .errors import EvalArgumentError, EvalError
-from .evaluator import DEFAULT_OBSTACLE_TOPIC, EvalOptions, aggregate, evaluate_many
-from .source import expand
+from accompany_ros.evaluate.errors import EvalArgumentError, EvalError
+from accompany_ros.evaluate.evaluator import DEFAULT_OBSTACLE_TOPIC, EvalOptions, aggregate, evaluate_many
+from accompany_ros.evaluate.source import expand
 
 PROG = "accompany eval"
 
@@ -106,7 +106,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
 
 def _run_eval(args: argparse.Namespace) -> int:
-    from . import output
+    from accompany_ros.evaluate import output
 
     opts = options_from_args(args)
     paths = expand(list(args.paths))
@@ -119,7 +119,7 @@ def _run_eval(args: argparse.Namespace) -> int:
     if args.csv:
         args.csv.write_text(output.to_csv(results))
     if args.plots or args.report:
-        from . import report
+        from accompany_ros.evaluate import report
 
         figures = report.make_figures(results)
         if args.plots:
@@ -147,7 +147,7 @@ def add_bench_eval_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_bench_eval(args: argparse.Namespace) -> int:
-    from . import bench
+    from accompany_ros.evaluate import bench
 
     if not (args.duration > 1.0):
         print(f"accompany bench eval: --duration must exceed 1 s, got {args.duration}", file=sys.stderr)
@@ -168,7 +168,7 @@ def add_bag_arguments(subparsers: Any) -> None:
 
 
 def run_bag_repair(args: argparse.Namespace) -> int:
-    from . import repair
+    from accompany_ros.evaluate import repair
 
     def go() -> int:
         for line in repair.repair(args.path):

@@ -25,13 +25,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import metrics as core
-from ..geometry import wrap_array
-from ..params import ControllerConfig, LimitParams
-from .errors import EvalError
-from .heading import walking_direction
-from .reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
-from .source import Source
+from accompany_ros.core import metrics as core
+from accompany_ros.core.geometry import wrap_array
+from accompany_ros.core.params import ControllerConfig, LimitParams
+from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.evaluate.errors import EvalError
+from accompany_ros.evaluate.heading import walking_direction
+from accompany_ros.evaluate.reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
+from accompany_ros.evaluate.source import Source
 
 Array = NDArray[np.float64]
 
@@ -63,18 +64,7 @@ class EvalOptions:
 DEFAULT_OBSTACLE_TOPIC = "/obstacles"
 
 
-@dataclasses.dataclass
-class Series:
-    """The aligned arrays behind one bag's metrics (for plots)."""
-
-    t: Array  # s from the first sample
-    cmd: Array
-    robot: Array | None = None  # None for a command stream evaluated alone
-    person: Array | None = None
-    obstacles: Array | None = None
-    side: str = "left"
-    rho_d: float = 1.0
-    robot_radius: float = 0.3
+NO_POSES = np.zeros((0, 3))  # robot and person of a command stream evaluated alone
 
 
 @dataclasses.dataclass
@@ -92,7 +82,7 @@ class BagResult:
     verdict: core.TrialVerdict | None = None
     problems: list[str] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
-    series: Series | None = None
+    series: Trajectory | None = None
 
     @property
     def ok(self) -> bool:
@@ -251,7 +241,7 @@ def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     if opts.commands_only:
         res.samples = len(cmd.t)
         res.metrics = core.command_metrics(cmd.t, cmd.values)
-        res.series = Series(cmd.t - cmd.t[0], cmd.values)
+        res.series = Trajectory(cmd.t - cmd.t[0], NO_POSES, NO_POSES, cmd.values)
         return
     person, robot = clean["person"], clean["robot"]
     for role, c in (("person", person), ("robot", robot)):
@@ -283,7 +273,7 @@ def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     res.metrics = m.to_dict()
     if len(obstacles):
         res.verdict = core.trial_verdict(t, r, p, side, opts.rho_d, obstacles, opts.robot_radius)
-    res.series = Series(t - t[0], u, r, p, obstacles, side, opts.rho_d, opts.robot_radius)
+    res.series = Trajectory(t - t[0], r, p, u, obstacles, side, opts.rho_d, opts.robot_radius)
 
 
 def infer_side(robot: Array, person: Array) -> str:

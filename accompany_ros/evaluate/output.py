@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .evaluator import BagResult, flat_metrics
+from accompany_ros.evaluate.evaluator import BagResult, flat_metrics
 
 # (header, metric key in the flattened dict, format)
 COLUMNS = [

@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import cdr
-from .errors import EvalError
-from .source import READ_ERRORS, Source, _why
+from accompany_ros.evaluate import cdr
+from accompany_ros.evaluate.errors import EvalError
+from accompany_ros.evaluate.source import READ_ERRORS, Source, _why
 
 CHUNK = 8192  # raw messages per topic decoded at once
 

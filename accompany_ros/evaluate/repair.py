@@ -17,8 +17,8 @@ from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
-from .errors import EvalArgumentError, EvalError
-from .source import _why
+from accompany_ros.evaluate.errors import EvalArgumentError, EvalError
+from accompany_ros.evaluate.source import _why
 
 
 def repair(path: Path) -> list[str]:

@@ -20,10 +20,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Wedge
 
-from ..accompany import alpha_desired, zeta_arrays
-from ..metrics import COMFORT_BAND
-from .evaluator import LIMITS, BagResult, Series
-from .output import table_rows
+from accompany_ros.core.accompany import alpha_desired, zeta_arrays
+from accompany_ros.core.metrics import COMFORT_BAND
+from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.evaluate.evaluator import LIMITS, BagResult
+from accompany_ros.evaluate.output import table_rows
 
 SNAPSHOTS = 8  # comfort-band annuli drawn along the walk
 DPI = 100
@@ -37,8 +38,7 @@ def _png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def top_view(s: Series, title: str) -> bytes:
-    assert s.robot is not None and s.person is not None
+def top_view(s: Trajectory, title: str) -> bytes:
     fig = Figure(figsize=(7, 6))
     ax = fig.subplots()
     lo, hi = COMFORT_BAND
@@ -64,8 +64,7 @@ def top_view(s: Series, title: str) -> bytes:
     return _png(fig)
 
 
-def zeta_plot(s: Series, title: str) -> bytes:
-    assert s.robot is not None and s.person is not None
+def zeta_plot(s: Trajectory, title: str) -> bytes:
     z = zeta_arrays(s.robot, s.person)
     fig = Figure(figsize=(8, 6))
     axs = fig.subplots(3, 1, sharex=True)
@@ -84,7 +83,7 @@ def zeta_plot(s: Series, title: str) -> bytes:
     return _png(fig)
 
 
-def command_plot(s: Series, title: str) -> bytes:
+def command_plot(s: Trajectory, title: str) -> bytes:
     fig = Figure(figsize=(8, 4.5))
     axs = fig.subplots(2, 1, sharex=True)
     axs[0].plot(s.t, s.cmd[:, 0], color="tab:orange")
@@ -118,7 +117,7 @@ def make_figures(results: list[BagResult]) -> Figures:
         if s is None:
             continue
         f: dict[str, bytes] = {}
-        if s.robot is not None:
+        if not s.commands_only:
             f["top"] = top_view(s, label)
             f["zeta"] = zeta_plot(s, label)
         f["cmd"] = command_plot(s, label)

@@ -29,7 +29,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from .errors import EvalArgumentError, EvalError
+from accompany_ros.evaluate.errors import EvalArgumentError, EvalError
 
 BAG_SUFFIXES = (".mcap", ".db3", ".bag", ".zstd")
 

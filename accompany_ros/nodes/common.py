@@ -20,7 +20,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from ..params import ParameterError, Spec, specs
+from accompany_ros.core.errors import AccompanyError
+from accompany_ros.core.params import Spec, specs
 
 #: commands and odometry: reliable, volatile, depth 10 (style.md)
 RELIABLE_QOS = QoSProfile(
@@ -31,7 +32,7 @@ RELIABLE_QOS = QoSProfile(
 SPIN_PERIOD = 0.1
 
 
-class StartError(Exception):
+class StartError(AccompanyError):
     """A user mistake found at start (bad parameter, missing file): one line, exit 2."""
 
 
@@ -122,7 +123,7 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
         else:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
-    except (StartError, ParameterError) as err:
+    except AccompanyError as err:  # StartError, ParameterError, a bad scenario
         print(f"{prog}: {err}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -5,9 +5,9 @@ odom/world frame, told apart by ``header.frame_id``), odometry and obstacles (Po
 of centres, optionally a LaserScan); runs the core controller on a timer at ``rate_hz``
 from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
 
-The node only converts messages and reads the clock; validation, watchdogs and the stop
-ramp live in :mod:`accompany_ros.supervisor`, the person tracker in
-:mod:`accompany_ros.estimator`, the control law in :mod:`accompany_ros.controller`.
+The node only converts messages and reads the clock; everything from the input gates to
+the safety limiter is one :class:`~accompany_ros.runtime.pipeline.Pipeline`, the same
+object the fault sweep and ``accompany run --sensing`` drive.
 """
 
 from __future__ import annotations
@@ -29,15 +29,16 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..accompany import Pose
-from ..controller import NO_OBSTACLES, AccompanyController, ControlOutput
-from ..estimator import EstimatorParams, PersonEstimator
-from ..geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
-from ..metrics import COMFORT_BAND
-from ..params import ControllerConfig, ParameterError, build
-from ..safety import SafetyLimiter, SafetyParams
-from ..supervisor import REASONS, OdomHistory, StampGate, State, Supervisor, SupervisorParams
-from .common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+from accompany_ros.core.accompany import Pose
+from accompany_ros.core.controller import NO_OBSTACLES
+from accompany_ros.core.geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
+from accompany_ros.core.metrics import COMFORT_BAND
+from accompany_ros.core.params import ControllerConfig, ParameterError, build
+from accompany_ros.nodes.common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.pipeline import Pipeline
+from accompany_ros.runtime.safety import SafetyParams
+from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
 
 FRAME_MODES = ("auto", "robot", "world")
 #: markers are for people watching: 10 Hz is plenty (Hz)
@@ -69,31 +70,14 @@ class ControllerNode(Node):
         if self.frame_mode not in FRAME_MODES:
             raise ParameterError(f"person_frame_mode: {self.frame_mode!r} is not one of {', '.join(FRAME_MODES)}")
 
-        self.cfg = build(ControllerConfig, values(self, self.cfg_names))
-        sup_p = build(SupervisorParams, values(self, self.sup_names))
-        est_p = build(EstimatorParams, values(self, self.est_names, "estimator."))
-        # the safety limiter sits after the control law and the stop ramp: every command passes it
-        self.safety = SafetyLimiter(build(SafetyParams, values(self, self.safety_names, "safety.")),
-                                    self.cfg.limits, self.cfg.robot_radius)
-        self.ctrl = AccompanyController(self.cfg)
-        self.sup = Supervisor(sup_p, self.cfg.limits)
-        self.estimator = PersonEstimator(est_p)
-        self.person_gate = StampGate(sup_p.max_future)
-        self.odom_gate = StampGate(sup_p.max_future)
-        self.rejects: collections.Counter[str] = collections.Counter()
+        self.cfg, sup_p, est_p, safety_p = self._candidate([])
+        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p)
         self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
-        self.history = OdomHistory()
-        self.robot: Pose | None = None
-        self.robot_vel = (0.0, 0.0)
-        self.t_odom: float | None = None
-        self.t_person: float | None = None
-        self.obstacles: NDArray[np.float64] = NO_OBSTACLES
+        self.centres: NDArray[np.float64] = NO_OBSTACLES
         self.scan_obstacles: NDArray[np.float64] = NO_OBSTACLES
-        self.last_tick: float | None = None
         self.ticks = 0
         self.tick_times: collections.deque[float] = collections.deque(maxlen=200)
         self.step_ms: collections.deque[float] = collections.deque(maxlen=2000)
-        self.last_out: ControlOutput | None = None
 
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, cmd_topic, RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", 10)
@@ -115,15 +99,16 @@ class ControllerNode(Node):
     def now(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
-    def _reject(self, reason: str, what: str) -> None:
+    def _reject(self, reason: str, what: str, counted: bool = False) -> None:
         key = f"{what}_{reason}"
-        self.rejects[key] += 1
+        if not counted:
+            self.pipe.rejects[key] += 1
         # throttled per reason: one call site's throttle let a start-up refusal hide a
         # beacon glitch seconds later
         now = time.monotonic()
         if now - self._warned.get(key, -math.inf) >= WARN_THROTTLE:
             self._warned[key] = now
-            self.get_logger().warning(f"{what} refused: {reason} ({self.rejects[key]} so far)")
+            self.get_logger().warning(f"{what} refused: {reason} ({self.pipe.rejects[key]} so far)")
 
     # --- inputs ---------------------------------------------------------------------
     def _on_person(self, msg: PoseStamped) -> None:
@@ -135,30 +120,9 @@ class ControllerNode(Node):
             self._reject("frame", "person")
             return
         p = msg.pose.position
-        reason = self.person_gate.check(t, self.now(), (p.x, p.y))
+        reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now())
         if reason is not None:
-            self._reject(reason, "person")
-            return
-        x, y = p.x, p.y
-        if in_robot:
-            robot = self.history.at(t)
-            if robot is None:
-                self._reject("no_odom_at_stamp", "person")
-                return
-            dx, dy = to_world(x, y, robot.th)
-            x, y = robot.x + dx, robot.y + dy
-        if not self.estimator.initialised:
-            # until the person walks, assume they face the way the robot does: a track
-            # started before the first odometry faced 0 rad and, with the robot facing
-            # the other way, put the desired pose on the person's other side
-            if self.robot is None:
-                self._reject("no_odom_at_stamp", "person")
-                return
-            self.estimator.reset(initial_heading=self.robot.th)
-        if not self.estimator.update(t, x, y):
-            self._reject("jump", "person")
-            return
-        self.t_person = t
+            self._reject(reason, "person", counted=True)
 
     def _on_odom(self, msg: Odometry) -> None:
         t = stamp_to_sec(msg.header.stamp)
@@ -166,35 +130,31 @@ class ControllerNode(Node):
             self._reject("frame", "odom")
             return
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        v, w = msg.twist.twist.linear.x, msg.twist.twist.angular.z
-        reason = self.odom_gate.check(t, self.now(), (p.x, p.y, q.x, q.y, q.z, q.w, v, w))
-        if reason is None and self.robot is not None and math.hypot(p.x - self.robot.x, p.y - self.robot.y) > self.sup.p.odom_jump:
-            reason = "jump"
-        if reason is not None:
-            self._reject(reason, "odom")
+        if not all(math.isfinite(c) for c in (q.x, q.y, q.z, q.w)):
+            self._reject("non_finite", "odom")
             return
-        self.robot = Pose(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-        self.robot_vel = (v, w)
-        self.t_odom = t
-        self.history.add(t, self.robot, v, w)
+        pose = Pose(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        reason = self.pipe.on_odom(t, pose, msg.twist.twist.linear.x, msg.twist.twist.angular.z, self.now())
+        if reason is not None:
+            self._reject(reason, "odom", counted=True)
 
     def _on_obstacles(self, msg: PoseArray) -> None:
         frame = msg.header.frame_id
         pts = [(p.position.x, p.position.y) for p in msg.poses]
         if frame == self.base_frame:
-            robot = self.history.at(stamp_to_sec(msg.header.stamp)) or self.robot
+            robot = self.pipe.robot_at(stamp_to_sec(msg.header.stamp)) or self.pipe.robot
             if robot is None:
                 return
             pts = [(robot.x + to_world(x, y, robot.th)[0], robot.y + to_world(x, y, robot.th)[1]) for x, y in pts]
         elif frame not in (self.odom_frame, self.world_frame):
             self._reject("frame", "obstacles")
             return
-        arr = np.array([(x, y, self.cfg.obstacle_radius) for x, y in pts if math.isfinite(x) and math.isfinite(y)])
-        self.obstacles = arr.reshape(-1, 3)
+        self.centres = np.array([(x, y, self.cfg.obstacle_radius) for x, y in pts]).reshape(-1, 3)
+        self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:
         """Each cluster of scan points becomes one circle (centre, half its extent)."""
-        robot = self.robot
+        robot = self.pipe.robot
         if robot is None:
             return
         r = np.asarray(msg.ranges, dtype=float)
@@ -209,48 +169,25 @@ class ControllerNode(Node):
                 mx, my = float(cx.mean()), float(cy.mean())
                 circles.append((mx, my, max(float(np.hypot(cx - mx, cy - my).max()), 0.05)))
         self.scan_obstacles = np.array(circles).reshape(-1, 3)
+        self._update_obstacles()
+
+    def _update_obstacles(self) -> None:
+        both = self.centres if len(self.scan_obstacles) == 0 else np.vstack([self.centres, self.scan_obstacles])
+        self.pipe.set_obstacles(both)
 
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:
         now = self.now()
-        dt = 1.0 / self.cfg.rate_hz if self.last_tick is None else max(now - self.last_tick, 0.0)
-        if self.last_tick is not None and now < self.last_tick:  # clock went back (bag loop, sim restart)
-            self.ctrl.reset()
-        self.last_tick = now
         self.ticks += 1
         self.tick_times.append(now)
-        dec = self.sup.tick(now, self.t_person, self.t_odom)
-        if dec.changed:
-            self.get_logger().info(f"state: {dec.state.value}")
-        obstacles = self.obstacles if len(self.scan_obstacles) == 0 else np.vstack([self.obstacles, self.scan_obstacles])
-        if not dec.run or self.robot is None:
-            v, w = self._safe(*self.sup.stop_command(dt), dt, now, obstacles)
-            self.sup.published(v, w)
-            self._publish_cmd(v, w, now)
-            self._periodic(now)
-            return
-        if dec.reset:
-            self.ctrl.reset()
-        robot = self.history.at(now) or self.robot
-        person = self.estimator.state(now)
         t0 = time.perf_counter()
-        out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles)
-        v, w = self.safety(out.v, out.w, dt, robot, person, obstacles)
-        self.step_ms.append((time.perf_counter() - t0) * 1e3)
-        self.last_out = out
-        self.sup.published(v, w)
-        if self.sup.set_avoiding(out.avoiding, now):
-            self.get_logger().info(f"state: {self.sup.state.value}")
-        self._publish_cmd(v, w, now)
+        cmd = self.pipe.tick(now)
+        if cmd.output is not None:
+            self.step_ms.append((time.perf_counter() - t0) * 1e3)
+        if cmd.state_changed:
+            self.get_logger().info(f"state: {cmd.state.value}")
+        self._publish_cmd(cmd.v, cmd.w, now)
         self._periodic(now)
-
-    def _safe(self, v: float, w: float, dt: float, now: float, obstacles: NDArray[np.float64]) -> tuple[float, float]:
-        """The stop ramp through the safety limiter too (it only ever lowers |v|)."""
-        robot = None if self.robot is None else (self.history.at(now) or self.robot)
-        if robot is None:
-            return self.safety.limiter(v, w, dt)
-        person = self.estimator.state(now) if self.estimator.initialised else None
-        return self.safety(v, w, dt, robot, person, obstacles)
 
     def _publish_cmd(self, v: float, w: float, now: float) -> None:
         tw = Twist()
@@ -276,19 +213,20 @@ class ControllerNode(Node):
 
     # --- markers and diagnostics ---------------------------------------------------
     def _publish_markers(self, now: float) -> None:
-        if not self.estimator.initialised:
+        person = self.pipe.person(now)
+        if person is None:
             return
-        person = self.estimator.state(now)
         arr = MarkerArray()
         for i, (radius, rgba) in enumerate([(COMFORT_BAND[0], (1.0, 0.5, 0.0, 0.8)), (COMFORT_BAND[1], (1.0, 0.5, 0.0, 0.8)),
                                             (self.cfg.rho_d, (0.2, 0.6, 1.0, 0.8))]):
             arr.markers.append(self._circle("comfort_band" if i < 2 else "force_zone", i, person.x, person.y, radius, rgba, now))
-        for i, obs in enumerate(self.obstacles):
+        for i, obs in enumerate(self.pipe.obstacles):
             reach = float(obs[2]) + self.cfg.robot_radius + self.cfg.bd.d_s
             arr.markers.append(self._circle("obstacle_influence", i, float(obs[0]), float(obs[1]), reach, (1.0, 0.0, 0.0, 0.6), now))
-        if self.last_out is not None:
-            arr.markers.append(self._arrow("desired", 0, self.last_out.desired, (0.0, 1.0, 0.0, 1.0), now))
-            arr.markers.append(self._arrow("reference", 0, self.last_out.reference, (1.0, 0.0, 1.0, 1.0), now))
+        last = self.pipe.last_out
+        if last is not None:
+            arr.markers.append(self._arrow("desired", 0, last.desired, (0.0, 1.0, 0.0, 1.0), now))
+            arr.markers.append(self._arrow("reference", 0, last.reference, (1.0, 0.0, 1.0, 1.0), now))
         self.marker_pub.publish(arr)
 
     def _marker(self, ns: str, i: int, kind: int, rgba: tuple[float, float, float, float], now: float) -> Marker:
@@ -317,30 +255,30 @@ class ControllerNode(Node):
         return m
 
     def diagnostics(self, now: float) -> dict[str, str]:
-        ages = {"person_age": self.t_person, "odom_age": self.t_odom}
+        ages = {"person_age": self.pipe.t_person, "odom_age": self.pipe.t_odom}
         out = {k: ("inf" if t is None else f"{now - t:.3f}") for k, t in ages.items()}
         ts = self.tick_times
         out["loop_rate"] = f"{(len(ts) - 1) / (ts[-1] - ts[0]):.1f}" if len(ts) > 1 and ts[-1] > ts[0] else "0.0"
         if self.step_ms:
             out["step_ms_p50"] = f"{float(np.percentile(self.step_ms, 50)):.3f}"
             out["step_ms_p99"] = f"{float(np.percentile(self.step_ms, 99)):.3f}"
-        rejects = self.rejects
+        rejects = self.pipe.rejects
         for what in ("person", "odom", "obstacles"):
             for reason in REASONS:
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
-        out["estimator_rejected"] = str(self.estimator.rejected)
-        st = self.safety.status
+        out["estimator_rejected"] = str(self.pipe.estimator.rejected)
+        st = self.pipe.safety.status
         out["safety_v_cap"] = f"{st.v_cap:.3f}"
         out["safety_limiting"] = st.limiting or "-"
         out["safety_clearance_person"] = f"{st.clearance_person:.3f}"
         out["safety_clearance_obstacle"] = f"{st.clearance_obstacle:.3f}"
-        out["safety_scaled_steps"] = str(self.safety.scaled_steps)
+        out["safety_scaled_steps"] = str(self.pipe.safety.scaled_steps)
         return out
 
     def _publish_diagnostics(self, now: float) -> None:
         st = DiagnosticStatus()
         st.name, st.hardware_id = "accompany_ros/controller", self.get_name()
-        state = self.sup.state
+        state = self.pipe.sup.state
         st.level = DiagnosticStatus.OK if state in (State.ACCOMPANYING, State.AVOIDING) else DiagnosticStatus.WARN
         st.message = state.value
         st.values = [KeyValue(key=k, value=v) for k, v in [("state", state.value), *self.diagnostics(now).items()]]
@@ -374,13 +312,7 @@ class ControllerNode(Node):
         cfg, sup_p, est_p, safety_p = self._candidate([])
         rate_changed = cfg.rate_hz != self.cfg.rate_hz
         self.cfg = cfg
-        self.ctrl = AccompanyController(cfg)  # starts from the measured velocity: no jump
-        self.sup.p, self.sup.limits = sup_p, cfg.limits
-        self.estimator.p = est_p
-        prev = self.safety.limiter.prev
-        self.safety = SafetyLimiter(safety_p, cfg.limits, cfg.robot_radius)
-        if prev is not None:
-            self.safety.reset(*prev)  # limits keep counting from the last published command
+        self.pipe.reconfigure(cfg, sup_p, est_p, safety_p)
         if rate_changed:
             self.timer.cancel()
             self.destroy_timer(self.timer)

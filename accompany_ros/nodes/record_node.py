@@ -29,7 +29,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
-from .common import StartError, declare, message_class, run
+from accompany_ros.nodes.common import StartError, declare, message_class, run
 
 #: what the demo and the evaluators need, with their types (so recording can start
 #: before the publishers exist); other topics are typed from the graph

@@ -24,8 +24,8 @@ from rclpy.utilities import remove_ros_args
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from .common import RELIABLE_QOS, StartError, message_class, run, sec_to_stamp
-from .record_node import BEST_EFFORT_TOPICS
+from accompany_ros.nodes.common import RELIABLE_QOS, StartError, message_class, run, sec_to_stamp
+from accompany_ros.nodes.record_node import BEST_EFFORT_TOPICS
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:

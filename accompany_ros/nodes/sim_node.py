@@ -24,11 +24,21 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from ..geometry import quaternion_from_yaw
-from ..params import BaseParams, ParameterError, build, config_dir
-from ..scenario import Scenario
-from ..simworld import PoseSample, SensorParams, SimWorld, WorldParams
-from .common import RELIABLE_QOS, StartError, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+from accompany_ros.core.errors import AccompanyError
+from accompany_ros.core.geometry import quaternion_from_yaw
+from accompany_ros.core.params import BaseParams, ParameterError, build, config_dir
+from accompany_ros.nodes.common import (
+    RELIABLE_QOS,
+    StartError,
+    declare,
+    declare_specs,
+    run,
+    sec_to_stamp,
+    stamp_to_sec,
+    values,
+)
+from accompany_ros.sim.scenario import Scenario
+from accompany_ros.sim.world import PoseSample, SensorParams, SimWorld, WorldParams
 
 #: obstacles are static posts: republish at this rate (Hz)
 OBSTACLE_HZ = 10.0
@@ -79,7 +89,7 @@ class SimNode(Node):
         self.base_p = build(BaseParams, values(self, self.base_names, "base."))
         try:
             sc = Scenario.load(resolve_scenario(scenario))
-        except ValueError as err:
+        except AccompanyError as err:
             raise StartError(str(err)) from err
         self.world = SimWorld(sc, sensor, world, self.base_p)
         self.cmd = (0.0, 0.0)

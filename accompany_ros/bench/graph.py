@@ -1,0 +1,174 @@
+"""The process graph for benches and tests: start ``record``, ``controller`` and ``sim``
+(the console scripts next to the running interpreter) on a private ROS domain restricted
+to localhost, stop them, and read the bag back with rosbags. No rclpy here: the processes
+are the ROS part."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from accompany_ros.core.errors import AccompanyError
+from accompany_ros.core.geometry import yaw_from_quaternion
+from accompany_ros.core.params import ControllerConfig, config_dir
+from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.sim.scenario import Scenario, resolve
+
+#: wall-time bound for one graph run beyond the scenario's own length (s)
+RUN_MARGIN = 60.0
+STOP_TIMEOUT = 10.0  # s to wait for a process after SIGINT
+
+
+class GraphError(AccompanyError):
+    """A process of the graph failed or the bag is unusable."""
+
+
+def bin_dir() -> Path:
+    """Where the console scripts of this environment live."""
+    return Path(sys.executable).parent
+
+
+def graph_env(domain_id: int | None = None) -> dict[str, str]:
+    """Environment for a private graph: own domain id, discovery on localhost only."""
+    env = dict(os.environ)
+    if domain_id is None:
+        domain_id = int(env["ROS_DOMAIN_ID"]) if env.get("ROS_DOMAIN_ID") else random.randint(1, 200)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def ros_params(params: dict[str, Any]) -> list[str]:
+    out: list[str] = []
+    for k, v in params.items():
+        val = ("true" if v else "false") if isinstance(v, bool) else str(v)
+        out += ["-p", f"{k}:={val}"]
+    return out
+
+
+@dataclasses.dataclass
+class GraphRun:
+    bag: Path
+    wall_s: float
+    logs: dict[str, str]
+    returncodes: dict[str, int]
+
+
+def start(name: str, args: Sequence[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    fh = log.open("wb")
+    return subprocess.Popen([str(bin_dir() / name), *args], env=env, stdout=fh, stderr=subprocess.STDOUT)
+
+
+def stop(proc: subprocess.Popen[bytes]) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return int(proc.returncode)
+
+
+def run_graph(scenario: str, out: Path, *, source: str = "amfitrack", rate_factor: float = 0.0,
+              controller: dict[str, Any] | None = None, sim: dict[str, Any] | None = None,
+              params_file: Path | None = None, domain_id: int | None = None, stamped: bool = True) -> GraphRun:
+    """Run record + controller + sim until the sim finishes; return the bag."""
+    sc = Scenario.load_named(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    env = graph_env(domain_id)
+    bag = out / "bag"
+    pfile = params_file or config_dir() / "controller.yaml"
+    common = {"use_sim_time": True, "cmd_vel_stamped": stamped}
+    ctrl_p = {**common, "side": sc.side, **(controller or {})}
+    sim_p = {"scenario": str(resolve(scenario)), "source": source, "rate_factor": float(rate_factor),
+             "cmd_vel_stamped": stamped, "wait_subscribers": 2, **(sim or {})}
+    rec_args = ["--output", str(bag)] + (["--cmd-vel-stamped"] if stamped else [])
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    t0 = time.monotonic()
+    try:
+        procs["record"] = start("record", [*rec_args, "--ros-args", *ros_params({"use_sim_time": True})], env,
+                                out / "record.log")
+        procs["controller"] = start("controller", ["--ros-args", "--params-file", str(pfile), *ros_params(ctrl_p)],
+                                    env, out / "controller.log")
+        procs["sim"] = start("sim", ["--ros-args", *ros_params(sim_p)], env, out / "sim.log")
+        try:
+            procs["sim"].wait(sc.duration / max(rate_factor, 1.0) + RUN_MARGIN if rate_factor else RUN_MARGIN * 3)
+        except subprocess.TimeoutExpired as err:
+            raise GraphError(f"sim did not finish; see {out / 'sim.log'}") from err
+    finally:
+        codes = {name: stop(p) for name, p in reversed(list(procs.items()))}
+    logs = {name: (out / f"{name}.log").read_text(errors="replace") for name in procs}
+    return GraphRun(bag, time.monotonic() - t0, logs, codes)
+
+
+@dataclasses.dataclass
+class GraphBag:
+    """A graph run's bag: the trajectory (one row per control step), message counts per
+    topic and the controller's state changes (log time, state)."""
+
+    log: Trajectory
+    counts: dict[str, int]
+    states: list[tuple[float, str]]
+
+
+def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
+    """Robot from /odom, person from /human/pose_truth, command from /cmd_vel, joined on
+    the sim-time stamp of each step (log time for an unstamped Twist)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    odom: dict[int, tuple[float, float, float]] = {}
+    truth: dict[int, tuple[float, float, float]] = {}
+    cmd: dict[int, tuple[float, float]] = {}
+    obstacles = np.zeros((0, 3))
+    counts: dict[str, int] = {}
+    states: list[tuple[float, str]] = []
+    try:
+        with AnyReader([Path(path)]) as reader:
+            for conn, logtime, raw in reader.messages():
+                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                msg: Any = reader.deserialize(raw, conn.msgtype)
+                if conn.topic == "/odom":
+                    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                    odom[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+                elif conn.topic == "/human/pose_truth":
+                    p, q = msg.pose.position, msg.pose.orientation
+                    truth[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+                elif conn.topic == "/cmd_vel":
+                    tw = msg.twist if hasattr(msg, "header") else msg
+                    # first per step: the zero sent on shutdown repeats the last stamp
+                    cmd.setdefault(_ns(msg.header.stamp) if hasattr(msg, "header") else logtime, (tw.linear.x, tw.angular.z))
+                elif conn.topic == "/obstacles" and len(obstacles) == 0:
+                    obstacles = np.array([(p.position.x, p.position.y, cfg.obstacle_radius) for p in msg.poses]).reshape(-1, 3)
+                elif conn.topic == "/diagnostics":
+                    for st in msg.status:
+                        if st.name == "accompany_ros/controller":
+                            states.append((logtime * 1e-9, st.message))
+    except (AnyReaderError, OSError) as err:
+        raise GraphError(f"cannot read bag {path}: {err}") from err
+    keys = sorted(k for k in odom if k in truth and k in cmd)
+    if len(keys) < 2:
+        raise GraphError(f"bag {path} has no aligned odom/truth/cmd samples ({counts})")
+    log = Trajectory(t=np.array(keys, dtype=float) * 1e-9, robot=np.array([odom[k] for k in keys]),
+                     person=np.array([truth[k] for k in keys]), cmd=np.array([cmd[k] for k in keys]),
+                     obstacles=obstacles, side=side, rho_d=cfg.rho_d, robot_radius=cfg.robot_radius)
+    return GraphBag(log, counts, states)
+
+
+def _ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+

@@ -1,0 +1,314 @@
+"""The paper's Tables 3 and 4 in simulation, and ``accompany run``.
+
+Table 3: straight walks from the start poses of the paper's Fig. 5 (person from (1, 0)
+along +x at 1.0 m/s; robot at (0, 2) with headings 0 and +-1 rad in LEFT mode, at (2, 0)
+in RIGHT mode, and behind at (0.5, 0.5) in both modes) and the figure-8 walk with the
+robot starting 2 m to the person's left. A trajectory's row pools its runs: E_RMS and
+V_RMS are the root mean square of the per-run values, T_uc and collisions their sums.
+
+``v_rms_reduction[b]`` = 1 - mean over the four V_RMS entries (straight v, straight w,
+figure-8 v, figure-8 w) of ours / b's: each entry weighs the same, which makes the
+figure unit-free (v and w have different units).
+
+Table 4: one obstacle per trial on the robot's expected (LEFT) path of the figure-8,
+at a seeded random time in [PLACE_FROM, end - PLACE_MARGIN] s and a lateral offset
+within +-PLACE_JITTER m; placements that would stand on the person's own path (closer
+than r + PERSON_RADIUS to it) are redrawn, since a person does not walk through a post, and
+so are those within START_CLEARANCE of the robot's start pose (the trial would begin in
+contact).
+The paper's ten placements are snapped to the nearest point of our expected path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import desired_pose
+from accompany_ros.core.errors import UsageError
+from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial_verdict
+from accompany_ros.core.params import METHODS, ControllerConfig, config_dir, load_params_file
+from accompany_ros.sim.runner import run
+from accompany_ros.sim.scenario import Scenario
+
+PAPER_TABLE3 = {
+    ("straight", "admittance"): (0.010, 0.042, 0.032, 0.002, 0.005, 0.0),
+    ("straight", "pid"): (0.006, 0.031, 0.020, 0.008, 0.028, 0.4),
+    ("straight", "vsm"): (0.026, 0.112, 0.068, 0.006, 0.021, 1.1),
+    ("figure8", "admittance"): (0.017, 0.039, 0.053, 0.009, 0.004, 0.0),
+    ("figure8", "pid"): (0.018, 0.023, 0.034, 0.021, 0.018, 0.9),
+    ("figure8", "vsm"): (0.077, 0.135, 0.091, 0.019, 0.016, 1.6),
+}
+PAPER_PLACEMENTS = [(7.3, 0.5), (0.5, -1.7), (5.0, -1.4), (2.5, -3.0), (0.5, -7.5), (4.0, -10.0),
+                    (8.5, -9.0), (7.0, -3.0), (6.5, -2.3), (4.0, -1.0)]
+PAPER_PFAIL = {"bd": 0.10, "apf": 0.40, "vsm": 0.50}
+TABLE4_METHODS = ("bd", "apf", "vsm", "bd2")
+STRAIGHT_STARTS = [("left", (0.0, 2.0, 0.0)), ("left", (0.0, 2.0, 1.0)), ("left", (0.0, 2.0, -1.0)),
+                   ("right", (2.0, 0.0, 0.0)), ("left", (0.5, 0.5, 0.0)), ("right", (0.5, 0.5, 0.0))]
+OBSTACLE_RADIUS = 0.3  # m, the paper's simulation
+PLACE_FROM = 8.0  # s, after the robot has converged
+PLACE_MARGIN = 8.0  # s, leave time to return before the walk ends
+PLACE_JITTER = 0.15  # m
+PERSON_RADIUS = 0.3  # m
+START_CLEARANCE = 1.5  # m, obstacle centre to the robot's start position
+
+
+def default_config() -> ControllerConfig:
+    """The shipped defaults (config/controller.yaml), the same the node uses."""
+    return load_params_file(ControllerConfig, config_dir() / "controller.yaml", "controller")
+
+
+def straight_scenario(side: str, start: tuple[float, float, float]) -> Scenario:
+    return Scenario.from_dict({"name": "straight", "duration": 15.0, "side": side,
+                               "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]},
+                               "robot": {"start": list(start)}})
+
+
+def figure8_scenario(start_relative: tuple[float, float, float] = (0.0, 2.0, 0.0)) -> Scenario:
+    return Scenario.from_dict({"name": "figure8", "duration": 60.0, "side": "left",
+                               "person": {"model": "figure8", "speed": 1.0},
+                               "robot": {"start_relative": list(start_relative)}})
+
+
+def _run_metrics(job: tuple[Scenario, ControllerConfig, bool]) -> Metrics:
+    sc, cfg, accel = job
+    return run(sc, cfg, accel_limit=accel).metrics()
+
+
+def _pool_map(fn: Any, jobs: list[Any], workers: int, progress: bool = False, desc: str = "") -> list[Any]:
+    if workers <= 1:
+        it: Iterable[Any] = map(fn, jobs)
+    else:
+        ex = ProcessPoolExecutor(max_workers=workers)
+        it = ex.map(fn, jobs, chunksize=max(1, len(jobs) // (workers * 8)))
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, total=len(jobs), desc=desc, file=sys.stderr, leave=False)
+    out = list(it)
+    if workers > 1:
+        ex.shutdown()
+    return out
+
+
+def table3(cfg: ControllerConfig, accel_limit: bool, workers: int) -> dict[str, Any]:
+    jobs: list[tuple[str, str, tuple[Scenario, ControllerConfig, bool]]] = []
+    for method in METHODS:
+        c = dataclasses.replace(cfg, method=method, avoidance="none")
+        for side, start in STRAIGHT_STARTS:
+            jobs.append(("straight", method, (straight_scenario(side, start), c, accel_limit)))
+        jobs.append(("figure8", method, (figure8_scenario(), c, accel_limit)))
+    results = _pool_map(_run_metrics, [j[2] for j in jobs], workers)
+    runs: list[dict[str, Any]] = []
+    for traj in ("straight", "figure8"):
+        for method in METHODS:
+            ms: list[Metrics] = [m for (tr, me, _), m in zip(jobs, results, strict=False) if tr == traj and me == method]
+            runs.append({
+                "trajectory": traj, "method": method,
+                "e_rms": {k: rms(np.array([m.e_rms[k] for m in ms])) for k in ("rho", "alpha", "beta")},
+                "v_rms": {k: rms(np.array([m.v_rms[k] for m in ms])) for k in ("v", "w")},
+                "t_uc": float(sum(m.t_uc for m in ms)),
+                "collisions": int(sum(m.collisions for m in ms)),
+                "converged": all(m.converged for m in ms),
+                "t_converge": float(np.mean([m.t_converge for m in ms])),
+                "min_person_distance": float(min(m.min_person_distance for m in ms)),
+                "peak_accel": {k: float(max(m.peak_accel[k] for m in ms)) for k in ("v", "w")},
+                "n_runs": len(ms),
+            })
+
+    def entry(method: str) -> list[float]:
+        return [r["v_rms"][k] for r in runs if r["method"] == method for k in ("v", "w")]
+
+    ours = entry("admittance")
+    reduction = {b: 1.0 - float(np.mean([o / t for o, t in zip(ours, entry(b), strict=False)])) for b in ("pid", "vsm")}
+    return {"rate_hz": cfg.rate_hz, "accel_limit": accel_limit, "runs": runs, "v_rms_reduction": reduction}
+
+
+def expected_path(cfg: ControllerConfig, sc: Scenario, dt: float = 0.05) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Times, the robot's expected path X_d and the person's path of a scenario."""
+    model = sc.person_model()
+    ts = np.arange(0.0, model.duration, dt)
+    people = [model.state(float(t)) for t in ts]
+    xd = np.array([[(d := desired_pose(p, sc.side, cfg.rho_d)).x, d.y] for p in people])
+    return ts, xd, np.array([[p.x, p.y] for p in people])
+
+
+def random_placements(cfg: ControllerConfig, n: int, seed: int) -> list[tuple[float, float]]:
+    sc = figure8_scenario((0.0, cfg.rho_d, 0.0))
+    ts, xd, person = expected_path(cfg, sc)
+    rng = np.random.default_rng(seed)
+    ok = (ts >= PLACE_FROM) & (ts <= ts[-1] - PLACE_MARGIN)
+    idx = np.flatnonzero(ok)
+    out: list[tuple[float, float]] = []
+    while len(out) < n:
+        i = int(rng.choice(idx))
+        tangent = xd[min(i + 1, len(xd) - 1)] - xd[max(i - 1, 0)]
+        normal = np.array([-tangent[1], tangent[0]]) / max(float(np.hypot(*tangent)), 1e-9)
+        c = xd[i] + normal * rng.uniform(-PLACE_JITTER, PLACE_JITTER)
+        if np.min(np.hypot(*(person - c).T)) < OBSTACLE_RADIUS + PERSON_RADIUS:
+            continue
+        if float(np.hypot(*(xd[0] - c))) < START_CLEARANCE:
+            continue
+        out.append((float(c[0]), float(c[1])))
+    return out
+
+
+def snap_paper_placements(cfg: ControllerConfig) -> list[tuple[float, float]]:
+    _, xd, _ = expected_path(cfg, figure8_scenario((0.0, cfg.rho_d, 0.0)))
+    return [tuple(map(float, xd[int(np.argmin(np.hypot(*(xd - np.array(p)).T)))])) for p in PAPER_PLACEMENTS]  # type: ignore[misc]
+
+
+def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
+    cfg, (x, y), accel = job
+    obs = np.array([[x, y, OBSTACLE_RADIUS]])
+    sc = figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
+    log = run(sc, cfg, accel_limit=accel)
+    return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius)
+
+
+def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress: bool) -> dict[str, Any]:
+    placements = random_placements(cfg, trials, seed)
+    paper = snap_paper_placements(cfg)
+    out: dict[str, Any] = {"trials": trials, "seed": seed, "rate_hz": cfg.rate_hz, "methods": {}, "paper_placements": []}
+    jobs = []
+    for m in TABLE4_METHODS:
+        c = dataclasses.replace(cfg, method="admittance", avoidance=m)
+        jobs += [(m, "random", (c, p, True)) for p in placements]
+        jobs += [(m, "paper", (c, p, True)) for p in paper]
+    verdicts = _pool_map(_trial, [j[2] for j in jobs], workers, progress, "table4")
+    for m in TABLE4_METHODS:
+        vs = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "random"]
+        pv = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"]
+        out["methods"][m] = {
+            "p_fail": p_fail(vs), "collisions": sum(v.collision for v in vs),
+            "not_returned": sum((not v.returned) and not v.collision for v in vs),
+            "paper_p_fail": PAPER_PFAIL.get(m), "paper_placements_p_fail": p_fail(pv),
+            "median_return_s": float(np.nanmedian([v.t_return for v in vs])) if any(
+                math.isfinite(v.t_return) for v in vs) else None,
+            "returned_within_10s": sum(v.t_return <= 10.0 and not v.collision for v in vs),
+        }
+    for i, (orig, snapped) in enumerate(zip(PAPER_PLACEMENTS, paper, strict=False)):
+        row: dict[str, Any] = {"paper": list(orig), "mapped": [round(snapped[0], 3), round(snapped[1], 3)]}
+        for m in TABLE4_METHODS:
+            v = [vv for (mm, kind, _), vv in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"][i]
+            row[m] = "fail" if v.failed else "ok"
+        out["paper_placements"].append(row)
+    return out
+
+
+def _fmt_table3(res: dict[str, Any]) -> str:
+    head = f"{'trajectory':10} {'method':10} {'E rho':>7} {'E alpha':>8} {'E beta':>7} {'V v':>7} {'V w':>7} {'T_uc':>5}  | paper: E rho/alpha/beta, V v/w, T_uc"
+    lines = [f"Table 3 (rate {res['rate_hz']:.0f} Hz, acceleration limiter {'on' if res['accel_limit'] else 'off'})", head]
+    for r in res["runs"]:
+        p = PAPER_TABLE3[(r["trajectory"], r["method"])]
+        e, v = r["e_rms"], r["v_rms"]
+        lines.append(f"{r['trajectory']:10} {r['method']:10} {e['rho']:7.3f} {e['alpha']:8.3f} {e['beta']:7.3f} "
+                     f"{v['v']:7.4f} {v['w']:7.4f} {r['t_uc']:5.2f}  | {p[0]:.3f}/{p[1]:.3f}/{p[2]:.3f}, {p[3]:.3f}/{p[4]:.3f}, {p[5]:.1f}")
+    red = res["v_rms_reduction"]
+    lines.append(f"V_RMS reduction vs PID {red['pid']:.1%} (paper 69.6%), vs VSM {red['vsm']:.1%} (paper 67.1%)")
+    return "\n".join(lines)
+
+
+def _fmt_table4(res: dict[str, Any]) -> str:
+    lines = [f"Table 4: {res['trials']} random placements (seed {res['seed']}), admittance following",
+             f"{'method':6} {'P_fail':>7} {'collide':>8} {'no return':>10} {'paper':>6} {'paper 10':>9} "
+             f"{'median return s':>16} {'back in 10 s':>13}"]
+    for m, r in res["methods"].items():
+        paper = "-" if r["paper_p_fail"] is None else f"{r['paper_p_fail']:.0%}"
+        med = "-" if r["median_return_s"] is None else f"{r['median_return_s']:.1f}"
+        lines.append(f"{m:6} {r['p_fail']:7.1%} {r['collisions']:8d} {r['not_returned']:10d} {paper:>6} "
+                     f"{r['paper_placements_p_fail']:9.0%} {med:>16} {r['returned_within_10s']:13d}")
+    lines.append("paper's placements (mapped onto our figure-8):")
+    for row in res["paper_placements"]:
+        verdicts = " ".join(f"{m}={row[m]}" for m in TABLE4_METHODS)
+        lines.append(f"  ({row['paper'][0]:4.1f}, {row['paper'][1]:5.1f}) -> ({row['mapped'][0]:5.2f}, {row['mapped'][1]:6.2f})  {verdicts}")
+    return "\n".join(lines)
+
+
+def _workers(args: argparse.Namespace) -> int:
+    return int(args.workers) if args.workers else (os.cpu_count() or 1)
+
+
+def cmd_table3(args: argparse.Namespace) -> int:
+    cfg = default_config()
+    t0 = time.perf_counter()
+    plain = table3(cfg, accel_limit=False, workers=_workers(args))
+    limited = table3(cfg, accel_limit=True, workers=_workers(args))
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps({**plain, "with_accel_limit": limited, "elapsed_s": elapsed}))
+    else:
+        print(_fmt_table3(plain))
+        print()
+        print(_fmt_table3(limited))
+        print(f"\n({elapsed:.1f} s on {os.cpu_count()} cores)")
+    return 0
+
+
+def cmd_table4(args: argparse.Namespace) -> int:
+    if args.trials < 1:
+        raise UsageError("--trials must be at least 1")
+    t0 = time.perf_counter()
+    res = table4(default_config(), args.trials, args.seed, _workers(args), progress=not args.json and sys.stderr.isatty() or args.progress)
+    res["elapsed_s"] = time.perf_counter() - t0
+    print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    sc = Scenario.load(Path(args.scenario))
+    cfg = default_config()
+    if args.method:
+        cfg = dataclasses.replace(cfg, method=args.method)
+    if args.avoidance:
+        cfg = dataclasses.replace(cfg, avoidance=args.avoidance)
+    m = run(sc, cfg).metrics()
+    d = {"scenario": sc.name, "method": cfg.method, "avoidance": cfg.avoidance, "rate_hz": cfg.rate_hz, **m.to_dict()}
+    if args.json:
+        print(json.dumps(d))
+    else:
+        for k, v in d.items():
+            if isinstance(v, dict):
+                v = "  ".join(f"{kk}={vv:.4g}" if isinstance(vv, float) else f"{kk}={vv}" for kk, vv in v.items())
+            elif isinstance(v, float):
+                v = f"{v:.4g}"
+            print(f"{k:24} {v}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    t3 = sub.add_parser("table3", help="Table 3: admittance vs PID vs VSM following")
+    t3.add_argument("--json", action="store_true", help="print one JSON object")
+    t3.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    t3.set_defaults(func=cmd_table3)
+    t4 = sub.add_parser("table4", help="Table 4: P_fail of BD, APF, VSM, BD2 avoidance")
+    t4.add_argument("--trials", type=int, default=200)
+    t4.add_argument("--seed", type=int, default=1)
+    t4.add_argument("--json", action="store_true", help="print one JSON object")
+    t4.add_argument("--progress", action="store_true", help="show a progress bar even when not on a terminal")
+    t4.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    t4.set_defaults(func=cmd_table4)
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    from accompany_ros.core.params import AVOIDANCE
+
+    p.add_argument("scenario", help="scenario YAML (see config/scenarios/)")
+    p.add_argument("--method", choices=METHODS)
+    p.add_argument("--avoidance", choices=AVOIDANCE)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_run)
+
+

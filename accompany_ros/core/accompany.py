@@ -1,0 +1,108 @@
+"""Accompanying model (paper section 1.3, eq 4-5).
+
+zeta = (rho, alpha, beta): rho the robot-person distance, alpha the bearing of the robot
+seen from the person in the person's frame, beta the robot heading relative to the
+person's walking direction. LEFT: alpha_d = +pi/2, RIGHT: alpha_d = -pi/2 (= 3pi/2);
+beta_d = 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.geometry import wrap, wrap_array
+
+
+@dataclasses.dataclass(frozen=True)
+class Pose:
+    """Planar pose in the odom/world frame."""
+
+    x: float
+    y: float
+    th: float
+
+
+@dataclasses.dataclass(frozen=True)
+class PersonState:
+    """Person pose with the walking direction ``th`` and world velocity (vx, vy).
+
+    ``w`` is the rate of change of the walking direction.
+    """
+
+    x: float
+    y: float
+    th: float
+    vx: float = 0.0
+    vy: float = 0.0
+    w: float = 0.0
+
+
+def alpha_desired(side: str) -> float:
+    """alpha_d for the accompanying side."""
+    if side == "left":
+        return math.pi / 2.0
+    if side == "right":
+        return -math.pi / 2.0
+    raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+
+
+def zeta(robot: Pose, person: PersonState) -> tuple[float, float, float]:
+    """(rho, alpha, beta) of the robot relative to the person."""
+    dx, dy = robot.x - person.x, robot.y - person.y
+    rho = math.hypot(dx, dy)
+    alpha = wrap(math.atan2(dy, dx) - person.th)
+    beta = wrap(robot.th - person.th)
+    return rho, alpha, beta
+
+
+def zeta_arrays(
+    robot_xyth: NDArray[np.float64], person_xyth: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Vectorised :func:`zeta` over (N, 3) arrays; returns (N, 3)."""
+    d = robot_xyth[:, :2] - person_xyth[:, :2]
+    rho = np.hypot(d[:, 0], d[:, 1])
+    alpha = wrap_array(np.arctan2(d[:, 1], d[:, 0]) - person_xyth[:, 2])
+    beta = wrap_array(robot_xyth[:, 2] - person_xyth[:, 2])
+    return np.column_stack([rho, alpha, beta])
+
+
+def desired_pose(person: PersonState, side: str, rho_d: float) -> Pose:
+    """X_d (eq 4) with beta_d = 0."""
+    a = alpha_desired(side) + person.th
+    return Pose(person.x + rho_d * math.cos(a), person.y + rho_d * math.sin(a), wrap(person.th))
+
+
+def desired_velocity(person: PersonState, side: str, rho_d: float) -> tuple[float, float, float]:
+    """Time derivative of X_d for a person moving with (vx, vy) and turning at w."""
+    a = alpha_desired(side) + person.th
+    return (
+        person.vx - rho_d * math.sin(a) * person.w,
+        person.vy + rho_d * math.cos(a) * person.w,
+        person.w,
+    )
+
+
+def pose_error(robot: Pose, target: Pose) -> tuple[float, float, float]:
+    """X_e = X_r - X_d (eq 5), heading wrapped."""
+    return robot.x - target.x, robot.y - target.y, wrap(robot.th - target.th)
+
+
+def predict(person: PersonState, side: str, rho_d: float, horizon: float, step: float
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The person's and the desired pose's positions over the next ``horizon`` seconds,
+    walking on at the current speed and turn rate (a constant-turn prediction)."""
+    speed = math.hypot(person.vx, person.vy)
+    ts = np.arange(0.0, horizon + 1e-9, step)
+    th = person.th + person.w * ts
+    if abs(person.w) > 1e-6:
+        x = person.x + speed / person.w * (np.sin(th) - math.sin(person.th))
+        y = person.y - speed / person.w * (np.cos(th) - math.cos(person.th))
+    else:
+        x = person.x + speed * ts * math.cos(person.th)
+        y = person.y + speed * ts * math.sin(person.th)
+    a = th + alpha_desired(side)
+    return np.column_stack([x, y]), np.column_stack([x + rho_d * np.cos(a), y + rho_d * np.sin(a)])

@@ -1,0 +1,146 @@
+"""Behavioural-dynamics avoidance (eq 14-16; Fajen and Warren's steering dynamics as
+used by Liao et al.). For each obstacle within the influence distance (d <= d_s):
+
+    Lambda_i = -k0 phi_i exp(-c1 |phi_i|) exp(-c2 d_i),   u_ob = [0, Lambda_i]
+
+phi is the bearing of the repeller in the robot frame and d the robot's edge-to-edge
+clearance (the paper's text says "person and obstacle"; it is the robot's).
+
+Readings (Table 2's c1 = 0.42 /rad hardly decays with bearing, so read literally eq 14
+turns the robot hard away from anything within d_s, including an obstacle it is
+passing beside; phi near pi would even command 49 rad/s):
+
+* only obstacles on the robot's way repel: ahead (abs(phi) < pi/2) and with the centre
+  within ``r_o + r_robot + COURSE_MARGIN`` of the heading ray, so the term lets go once
+  the robot's heading clears the obstacle and the pose loop can bring it back;
+* d_s = 1.5 m edge to edge (the paper's 0.6 m is shorter than the distance a 40 kg base
+  at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s);
+* the side to pass on is chosen once, when the obstacle enters d_s, and kept until it
+  leaves: eq 14 steers away from the side the obstacle's centre appears on, and a side
+  that flips while passing drives the robot into the obstacle. The person's and the
+  desired pose's paths are predicted PREDICT_HORIZON ahead (constant speed and turn
+  rate). If the gap the person will leave beside the obstacle cannot take the robot
+  (narrower than its diameter plus COURSE_MARGIN) the side is the one away from the
+  person, as a walking companion would pass. Otherwise it is the side the desired pose
+  will pass on (a post beside the path is passed on the path's side, not by a detour
+  round its far side), or the side eq 14 picks when the path runs through the post. The pose loop's target is moved out of the obstacle on the same side
+  (:func:`accompany_ros.avoidance.clear_target`). The repeller is then the obstacle's
+  edge on the other side (bearing phi -+ the half angle it subtends, inflated by the
+  robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
+
+BD2 is the same term with the inner loop's heading compensation sigma switched off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import Pose
+from accompany_ros.core.avoidance import relative
+from accompany_ros.core.params import BDParams
+
+#: free space beyond contact that still counts as "on the robot's way", m
+COURSE_MARGIN = 0.3
+#: footprint radius of the accompanied person, m
+PERSON_RADIUS = 0.3
+#: an obstacle seen within this distance of a remembered one is the same obstacle, m
+SAME_OBSTACLE = 0.5
+#: how far ahead the pair's paths are predicted to choose a side, s
+PREDICT_HORIZON = 3.0
+PREDICT_STEP = 0.1  # s
+
+LEFT, RIGHT = 1, -1
+
+#: predicted (person path, desired-pose path), each (N, 2)
+PairFn = Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
+def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> bool:
+    """Whether an obstacle at clearance d and bearing phi lies on the robot's heading ray."""
+    centre = d + r_obstacle + robot_radius
+    return abs(phi) < math.pi / 2.0 and abs(centre * math.sin(phi)) < r_obstacle + robot_radius + COURSE_MARGIN
+
+
+class BDAvoider:
+    """Eq 14-16 with the passing side committed per obstacle (see module docstring)."""
+
+    def __init__(self, params: BDParams) -> None:
+        self.p = params
+        # (x, y, side the robot passes on, world unit vector from the obstacle toward that side)
+        self._sides: list[tuple[float, float, int, float, float]] = []
+
+    def reset(self) -> None:
+        self._sides = []
+
+    def _side(self, ox: float, oy: float, phi: float, robot: Pose, r: float, robot_radius: float,
+              pair_of: PairFn | None) -> tuple[float, float, int, float, float]:
+        for entry in self._sides:
+            if math.hypot(entry[0] - ox, entry[1] - oy) < SAME_OBSTACLE:
+                return entry
+        ax, ay = ox - robot.x, oy - robot.y
+        n = max(math.hypot(ax, ay), 1e-9)
+        side = RIGHT if phi > 0.0 else LEFT  # eq 14: turn away from the side the centre is on
+        if pair_of is not None:
+            person_path, target_path = pair_of()
+            # the side the pose loop's target will pass the obstacle on, when it passes
+            # clear of it: a post beside the path is passed on the path's side. A path
+            # that runs through the inflated post says nothing (a few cm of prediction
+            # error would flip the side), so eq 14 picks
+            k = int(np.argmin(np.hypot(target_path[:, 0] - ox, target_path[:, 1] - oy)))
+            tx, ty = target_path[k]
+            across = (ax * (ty - robot.y) - ay * (tx - robot.x)) / n
+            if abs(across) > r + robot_radius:
+                side = LEFT if across > 0.0 else RIGHT
+            # unless the person will pass too close to the obstacle to leave the robot room:
+            # then the way round is away from them, as a walking companion would pass. Both
+            # the predicted walk and the straight line along the robot's heading must say
+            # so: the first is wrong when the turn rate changes, the second on curves
+            px, py = person_path[0]
+            ex, ey = ox - px, oy - py
+            along = math.cos(robot.th) * ex + math.sin(robot.th) * ey
+            straight = abs(-math.sin(robot.th) * ex + math.cos(robot.th) * ey) if along > 0.0 else math.hypot(ex, ey)
+            curved = float(np.min(np.hypot(person_path[:, 0] - ox, person_path[:, 1] - oy)))
+            gap = max(straight, curved) - r - PERSON_RADIUS
+            if gap < 2.0 * robot_radius + COURSE_MARGIN:
+                person_on_left = -math.sin(robot.th) * (px - robot.x) + math.cos(robot.th) * (py - robot.y) > 0.0
+                side = RIGHT if person_on_left else LEFT
+        # LEFT: the robot ends up left of its line to the obstacle (left normal), RIGHT: right
+        entry = (ox, oy, side, -side * ay / n, side * ax / n)
+        self._sides.append(entry)
+        return entry
+
+    def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
+                 pair_of: PairFn | None = None) -> tuple[float, float]:
+        """(0, Lambda) summed over obstacles. ``pair_of()`` gives the predicted paths of the
+        person and of the desired pose (:func:`accompany_ros.accompany.predict`); it is only
+        called when an obstacle's side is chosen."""
+        p = self.p
+        w = 0.0
+        active: list[tuple[float, float, int, float, float]] = []
+        for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
+            if d > p.d_s:
+                continue
+            entry = self._side(float(ox), float(oy), phi, robot, float(r), robot_radius, pair_of)
+            active.append(entry)
+            side = entry[2]
+            if not on_course(d, phi, float(r), robot_radius):
+                continue
+            centre = d + float(r) + robot_radius
+            half = math.asin(min(1.0, (float(r) + robot_radius + COURSE_MARGIN) / centre))
+            rep = phi - side * half  # the edge the robot must stay clear of
+            w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
+        self._sides = active
+        return 0.0, w
+
+    def sides(self, obstacles: NDArray[np.float64]) -> dict[int, tuple[float, float]]:
+        """World unit vector toward the committed passing side per obstacle row."""
+        out: dict[int, tuple[float, float]] = {}
+        for i, (ox, oy, _) in enumerate(obstacles):
+            for x, y, _side, nx, ny in self._sides:
+                if math.hypot(x - float(ox), y - float(oy)) < SAME_OBSTACLE:
+                    out[i] = (nx, ny)
+        return out

@@ -1,0 +1,222 @@
+"""The paper's metrics (eq 17-20) and a few more, on plain arrays.
+
+Inputs are time-aligned samples: ``t`` (N,) in s, ``robot`` and ``person`` (N, 3) as
+(x, y, th) with the person's walking direction, ``cmd`` (N, 2) as (v, w). The same
+functions serve the in-process runner and the bag evaluators.
+
+Definitions (the paper leaves these open):
+
+* Convergence (T_end of eq 18): the first time from which |rho - rho_d| <= 0.05 m,
+  |alpha - alpha_d| <= 0.10 rad and |beta| <= 0.15 rad all hold for HOLD = 2 s. If that
+  never happens, T_end is the end of the run and the run counts as not converged.
+* E_RMS (eq 17): per component, angles wrapped, over the converged window [T_end, end]
+  (the paper's small values imply a converged window); over the whole run if it never
+  converged.
+* V_RMS (eq 18): sqrt(mean((u_t - u_{t-1})^2)) over samples in [T_start, T_end],
+  T_start the first sample. ``u_prev`` is the command in force before the first sample:
+  the runner passes the robot's initial velocity (it starts at rest, so a controller
+  that jumps to full speed on its first step is charged for that jump); bag evaluators
+  pass None when it is unknown. Per-sample differences depend on the rate: report it.
+* T_uc (eq 19): time with rho < 0.6 m or rho > 1.2 m, counted from the first entry into
+  that band (before it the robot is still approaching from its start pose and is not
+  yet accompanying). Each sample counts its own dt.
+* P_fail (eq 20): a trial fails on a collision (edge-to-edge clearance < 0) or if the
+  robot has not returned to accompanying within RETURN_TIME = 5 s after its closest
+  approach to the obstacle; returned means |rho - rho_d| <= 0.2 m and
+  |alpha - alpha_d| <= 0.35 rad held for 1 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import alpha_desired, zeta_arrays
+from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.geometry import wrap_array
+
+CONVERGED_TOL = (0.05, 0.10, 0.15)  # rho m, alpha rad, beta rad
+HOLD = 2.0  # s
+COMFORT_BAND = (0.6, 1.2)  # m
+INTIMATE = 0.45  # m
+PERSONAL = 1.2  # m
+SOCIAL = 3.6  # m
+RETURN_TIME = 5.0  # s
+RETURN_TOL = (0.2, 0.35)  # rho m, alpha rad
+RETURN_HOLD = 1.0  # s
+STILL_SPEED = 0.02  # m/s, |v| below this counts as not moving
+
+Array = NDArray[np.float64]
+
+
+def errors(robot: Array, person: Array, side: str, rho_d: float) -> Array:
+    """(N, 3) zeta - zeta_d, angles wrapped."""
+    z = zeta_arrays(robot, person)
+    z[:, 0] -= rho_d
+    z[:, 1] = wrap_array(z[:, 1] - alpha_desired(side))
+    z[:, 2] = wrap_array(z[:, 2])
+    return z
+
+
+def _held(t: Array, ok: NDArray[np.bool_], hold: float) -> int | None:
+    """Index of the first sample from which ``ok`` stays true for ``hold`` seconds."""
+    start: int | None = None
+    for i in range(len(t)):
+        if ok[i]:
+            if start is None:
+                start = i
+            if t[i] - t[start] >= hold:
+                return start
+        else:
+            start = None
+    return None
+
+
+def convergence_index(t: Array, err: Array, tol: tuple[float, float, float] = CONVERGED_TOL,
+                      hold: float = HOLD) -> int | None:
+    ok = (np.abs(err[:, 0]) <= tol[0]) & (np.abs(err[:, 1]) <= tol[1]) & (np.abs(err[:, 2]) <= tol[2])
+    return _held(t, ok, hold)
+
+
+def sample_dt(t: Array) -> Array:
+    """Duration each sample stands for (forward difference; the last repeats)."""
+    if len(t) < 2:
+        return np.zeros(len(t))
+    d = np.diff(t)
+    return np.append(d, d[-1])
+
+
+def rms(x: Array) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+
+
+def t_uncomfortable(t: Array, rho: Array, band: tuple[float, float] = COMFORT_BAND) -> float:
+    inside = (rho >= band[0]) & (rho <= band[1])
+    first = np.flatnonzero(inside)
+    if len(first) == 0:
+        return float(t[-1] - t[0]) if len(t) else 0.0
+    dt = sample_dt(t)
+    out = ~inside
+    out[: first[0]] = False
+    return float(np.sum(dt[out]))
+
+
+@dataclasses.dataclass(frozen=True)
+class Metrics:
+    duration_s: float
+    rate_hz: float
+    converged: bool
+    t_converge: float
+    e_rms: dict[str, float]
+    v_rms: dict[str, float]
+    t_uc: float
+    collisions: int
+    min_person_distance: float
+    min_obstacle_clearance: float
+    path_length: float
+    peak_accel: dict[str, float]
+    proxemics: dict[str, float]
+    time_still: float
+    jerk_rms: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def count_contacts(t: Array, clear: Array) -> int:
+    """Number of separate contact episodes (clearance < 0)."""
+    hit = clear < 0.0
+    return int(np.sum(hit[1:] & ~hit[:-1]) + (1 if len(hit) and hit[0] else 0))
+
+
+def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str, rho_d: float,
+            obstacles: Array | None = None, robot_radius: float = 0.3,
+            u_prev: tuple[float, float] | None = None) -> Metrics:
+    """All metrics of one run."""
+    if len(t) < 2:
+        raise ValueError("need at least two samples")
+    err = errors(robot, person, side, rho_d)
+    rho = err[:, 0] + rho_d
+    k = convergence_index(t, err)
+    end = len(t) - 1 if k is None else k
+    win = slice(k if k is not None else 0, None)
+    head = cmd[: end + 1] if u_prev is None else np.vstack([u_prev, cmd[: end + 1]])
+    dcmd = np.diff(head, axis=0)
+    obs = np.zeros((0, 3)) if obstacles is None else obstacles
+    clear = clearance(robot[:, :2], obs, robot_radius)
+    dt = sample_dt(t)
+    tt = np.diff(t)
+    tt = np.where(tt > 0, tt, np.nan)
+    acc = np.diff(cmd, axis=0) / tt[:, None]
+    jerk = np.diff(acc[:, 0]) / tt[1:] if len(acc) > 1 else np.zeros(0)
+    duration = float(t[-1] - t[0])
+    prox = {
+        "intimate": float(np.sum(dt[rho < INTIMATE])) / duration,
+        "personal": float(np.sum(dt[(rho >= INTIMATE) & (rho < PERSONAL)])) / duration,
+        "social": float(np.sum(dt[(rho >= PERSONAL) & (rho < SOCIAL)])) / duration,
+        "public": float(np.sum(dt[rho >= SOCIAL])) / duration,
+    }
+    return Metrics(
+        duration_s=duration,
+        rate_hz=float((len(t) - 1) / duration) if duration > 0 else float("nan"),
+        converged=k is not None,
+        t_converge=float(t[end] - t[0]),
+        e_rms={"rho": rms(err[win, 0]), "alpha": rms(err[win, 1]), "beta": rms(err[win, 2])},
+        v_rms={"v": rms(dcmd[:, 0]), "w": rms(dcmd[:, 1])},
+        t_uc=t_uncomfortable(t, rho),
+        collisions=count_contacts(t, clear),
+        min_person_distance=float(np.min(rho)),
+        min_obstacle_clearance=float(np.min(clear)) if len(obs) else float("inf"),
+        path_length=float(np.sum(np.hypot(np.diff(robot[:, 0]), np.diff(robot[:, 1])))),
+        peak_accel={"v": float(np.nanmax(np.abs(acc[:, 0]))), "w": float(np.nanmax(np.abs(acc[:, 1])))},
+        proxemics=prox,
+        time_still=float(np.sum(dt[np.abs(cmd[:, 0]) < STILL_SPEED])),
+        jerk_rms=rms(jerk[np.isfinite(jerk)]),
+    )
+
+
+def command_metrics(t: Array, cmd: Array) -> dict[str, Any]:
+    """V_RMS, peak acceleration and jerk of a command stream alone (no poses)."""
+    tt = np.diff(t)
+    tt = np.where(tt > 0, tt, np.nan)
+    acc = np.diff(cmd, axis=0) / tt[:, None]
+    d = np.diff(cmd, axis=0)
+    return {
+        "duration_s": float(t[-1] - t[0]),
+        "rate_hz": float((len(t) - 1) / (t[-1] - t[0])) if t[-1] > t[0] else float("nan"),
+        "v_rms": {"v": rms(d[:, 0]), "w": rms(d[:, 1])},
+        "peak_accel": {"v": float(np.nanmax(np.abs(acc[:, 0]))), "w": float(np.nanmax(np.abs(acc[:, 1])))},
+    }
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialVerdict:
+    failed: bool
+    collision: bool
+    returned: bool
+    min_clearance: float
+    t_closest: float
+    t_return: float  # s from the closest approach to the start of the held return, nan if never
+
+
+def trial_verdict(t: Array, robot: Array, person: Array, side: str, rho_d: float,
+                  obstacles: Array, robot_radius: float) -> TrialVerdict:
+    """P_fail's per-trial rule (see module docstring)."""
+    clear = clearance(robot[:, :2], obstacles, robot_radius)
+    i = int(np.argmin(clear))
+    collision = bool(clear[i] < 0.0)
+    err = errors(robot, person, side, rho_d)
+    ok = (np.abs(err[:, 0]) <= RETURN_TOL[0]) & (np.abs(err[:, 1]) <= RETURN_TOL[1])
+    idx = np.flatnonzero(t >= t[i])
+    k = _held(t[idx], ok[idx], RETURN_HOLD) if len(idx) else None
+    t_return = float(t[idx][k] - t[i]) if k is not None else math.nan
+    returned = t_return <= RETURN_TIME  # False for nan
+    return TrialVerdict(collision or not returned, collision, returned, float(clear[i]), float(t[i] - t[0]), t_return)
+
+
+def p_fail(verdicts: list[TrialVerdict]) -> float:
+    return sum(v.failed for v in verdicts) / len(verdicts) if verdicts else math.nan

@@ -1,0 +1,45 @@
+"""The one trajectory log: time-aligned robot, person and command samples of a run.
+
+The in-process runner writes it, the sim world and the process-graph helpers read it
+back from bags, and the evaluator builds it from any bag; the metrics take it as is.
+Arrays: ``t`` (N,) in s, ``robot`` and ``person`` (N, 3) as (x, y, th) with the person's
+walking direction, ``cmd`` (N, 2) as (v, w); ``desired`` and ``reference`` (N, 3) are
+the controller's X_d and X_u where the runner knows them. A command stream evaluated
+alone has ``robot`` and ``person`` with zero rows (:attr:`commands_only`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.metrics import Metrics, compute
+
+Array = NDArray[np.float64]
+
+
+@dataclasses.dataclass
+class Trajectory:
+    t: Array
+    robot: Array
+    person: Array
+    cmd: Array
+    obstacles: Array | None = None
+    side: str = "left"
+    rho_d: float = 1.0
+    robot_radius: float = 0.3
+    desired: Array | None = None
+    reference: Array | None = None
+
+    @property
+    def commands_only(self) -> bool:
+        return len(self.robot) == 0
+
+    def metrics(self, u_prev: tuple[float, float] | None = (0.0, 0.0)) -> Metrics:
+        """All metrics; ``u_prev`` is the command before the first sample (a run starts at rest)."""
+        if self.commands_only:
+            raise ValueError("a command-only trajectory has no accompanying metrics")
+        return compute(self.t, self.robot, self.person, self.cmd, self.side, self.rho_d,
+                       self.obstacles, self.robot_radius, u_prev=u_prev)

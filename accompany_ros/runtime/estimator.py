@@ -1,0 +1,290 @@
+"""Person velocity and walking direction from a stream of timestamped positions.
+
+A pocket beacon's orientation is not the walking direction, so only the position is used.
+A constant-velocity Kalman filter on (x, y, vx, vy) with white-acceleration process noise
+handles irregular sample intervals (AmfiTrack at ~60 Hz with dropouts, VICON at 100 Hz).
+The walking direction is the direction of the filtered velocity while the person moves
+faster than ``heading_speed``; below it the last direction is held (a standing person
+keeps facing the same way, and a noisy near-zero velocity has no meaningful direction):
+on stopping, the direction of the last STOP_DISPLACEMENT walked, and a standing track
+walks again only above RESUME_FACTOR times that speed.
+
+On curves that direction lags: a constant-velocity filter needs a velocity error to follow a
+turning walk (about 0.2 s of lag, 0.05-0.1 rad on the figure-8), and differencing it for
+the turn rate amplifies the noise. So while the person walks (above ``turn_model_speed``)
+a coordinated-turn EKF on (x, y, heading, speed, turn rate) runs beside it, started from
+the constant-velocity track (whose velocity gives it a well-conditioned first heading),
+and supplies the walking direction and the turn rate; a constant turn is tracked without
+lag. Position and velocity stay with the linear filter, which also owns the glitch gate.
+Below the hold speed the turn model stops and the direction is held as above. Measured
+on the figure-8 (VICON, 100 Hz) with 3 cm noise, 30 % dropout and 100 ms latency: heading
+error 0.041 rad RMS against 0.084 for the constant-velocity filter alone, turn-rate error
+0.087 rad/s against 0.153; without the faults 0.027 rad against 0.065. Without the turn
+model (``turn_model_speed`` above ``max_speed``) the turn rate is the low-passed rate of
+change of the velocity's direction.
+
+A measurement further from the prediction than a person can move in the elapsed time
+(``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
+``reinit_after`` consecutive rejections the filter restarts at the new position, so a
+person who really is elsewhere (after a long dropout) is picked up again.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import PersonState
+from accompany_ros.core.geometry import wrap
+from accompany_ros.core.params import param
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorParams:
+    """Constant-velocity person tracker."""
+
+    accel_sigma: float = param(1.5, "white-acceleration noise of the walk model", "m/s^2", 0.01, 20.0)
+    meas_sigma: float = param(0.03, "position measurement noise", "m", 1e-4, 1.0)
+    heading_speed: float = param(0.2, "hold the walking direction below this speed", "m/s", 0.0, 2.0)
+    turn_tau: float = param(0.3, "time constant of the turn-rate low-pass", "s", 0.0, 5.0)
+    max_speed: float = param(3.0, "fastest a person moves (glitch gate)", "m/s", 0.1, 20.0)
+    gate_margin: float = param(0.3, "allowance for noise in the glitch gate", "m", 0.0, 5.0)
+    reinit_after: float = param(10.0, "consecutive rejections before restarting the track", "", 1.0, 1000.0)
+    max_predict: float = param(0.5, "longest extrapolation ahead of the last sample", "s", 0.0, 5.0)
+    heading_sigmas: float = param(3.0, "also hold the direction while the speed is below this many velocity "
+                                  "standard deviations (the direction of a noisy velocity is noise)", "", 0.0, 10.0)
+    stop_window: float = param(2.0, "on stopping, hold the direction of the last STOP_DISPLACEMENT walked "
+                               "within this window (0 = hold the last velocity direction)", "s", 0.0, 10.0)
+    turn_model_speed: float = param(0.5, "start the coordinated-turn model above this walking speed "
+                                    "(above max_speed: never)", "m/s", 0.05, 20.0)
+    speed_sigma: float = param(1.0, "white-noise acceleration along the walk in the turn model", "m/s^2",
+                               0.01, 20.0)
+    turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
+
+
+#: on stopping, the direction of this last stretch walked is held (m): long against the
+#: track's position noise, short against the walk's curvature
+STOP_DISPLACEMENT = 0.3
+#: a standing track starts moving again above this multiple of the hold speed
+RESUME_FACTOR = 1.5
+#: initial velocity standard deviation of a new track (m/s): unknown, walking pace
+V0_SIGMA = 1.5
+
+
+#: initial uncertainty of the turn model, started from a walking constant-velocity track
+TURN_TH0_SIGMA = 0.2  # rad
+TURN_V0_SIGMA = 0.3  # m/s
+TURN_W0_SIGMA = 0.5  # rad/s
+
+
+class TurnTracker:
+    """Coordinated-turn EKF, state (x, y, heading, speed, turn rate), position measured.
+
+    The person walks at speed v along heading th, which turns at rate w; v and w are
+    random walks driven by white noise of ``speed_sigma`` and ``turn_sigma``.
+    """
+
+    def __init__(self, p: EstimatorParams, t: float, x: float, y: float, th: float, v: float) -> None:
+        self.p = p
+        self.t = t
+        self.x = np.array([x, y, th, v, 0.0])
+        r2 = p.meas_sigma**2
+        self.P = np.diag([r2, r2, TURN_TH0_SIGMA**2, TURN_V0_SIGMA**2, TURN_W0_SIGMA**2])
+
+    def update(self, t: float, x: float, y: float) -> None:
+        dt = t - self.t
+        px, py, th, v, w = (float(a) for a in self.x)
+        c, s = math.cos(th), math.sin(th)
+        F = np.eye(5)
+        F[0, 2], F[0, 3] = -v * s * dt, c * dt
+        F[1, 2], F[1, 3] = v * c * dt, s * dt
+        F[2, 4] = dt
+        G = np.zeros((5, 2))  # (along-track, turn) accelerations into the state
+        G[0, 0], G[1, 0], G[3, 0] = 0.5 * dt * dt * c, 0.5 * dt * dt * s, dt
+        G[2, 1], G[4, 1] = 0.5 * dt * dt, dt
+        Q = G @ np.diag([self.p.speed_sigma**2, self.p.turn_sigma**2]) @ G.T
+        xp = np.array([px + v * c * dt, py + v * s * dt, th + w * dt, v, w])
+        Pp = F @ self.P @ F.T + Q
+        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        K = Pp[:, :2] @ np.linalg.inv(S)
+        self.x = xp + K @ np.array([x - xp[0], y - xp[1]])
+        self.P = Pp - K @ Pp[:2, :]
+        # a person does not walk backwards: a negative speed is the filter overshooting a
+        # stop (lag and noise), not a turn-about. Read as one, it flipped the walking
+        # direction by pi as the person stopped and the robot drove round them to the
+        # other side. A real turn-about passes through standing still, where the track
+        # hands the direction back to the constant-velocity filter (see _update_turn)
+        self.x[3] = max(float(self.x[3]), 0.0)
+        self.x[2] = wrap(float(self.x[2]))
+        self.t = t
+
+    @property
+    def heading(self) -> float:
+        return float(self.x[2])
+
+    @property
+    def turn_rate(self) -> float:
+        return float(self.x[4])
+
+
+class PersonEstimator:
+    """Feed :meth:`update` with positions; read :meth:`state` at any later time."""
+
+    def __init__(self, params: EstimatorParams | None = None, initial_heading: float = 0.0) -> None:
+        self.p = params or EstimatorParams()
+        self.x: NDArray[np.float64] = np.zeros(4)
+        self.P: NDArray[np.float64] = np.eye(4)
+        self.t: float | None = None
+        self.heading = initial_heading
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+        self.rejected = 0
+        self._moving = False
+        self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
+        self.turn: TurnTracker | None = None
+
+    @property
+    def initialised(self) -> bool:
+        return self.t is not None
+
+    def reset(self, initial_heading: float | None = None) -> None:
+        self.t = None
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+        self.turn = None
+        self._moving = False
+        self._trail.clear()
+        if initial_heading is not None:
+            self.heading = initial_heading
+
+    def _start(self, t: float, x: float, y: float) -> None:
+        self.t = t
+        self.x = np.array([x, y, 0.0, 0.0])
+        r2 = self.p.meas_sigma**2
+        self.P = np.diag([r2, r2, V0_SIGMA**2, V0_SIGMA**2])
+        self.turn_rate = 0.0
+        self.rejected_in_row = 0
+        self.turn = None
+
+    def _predicted(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.p.accel_sigma**2
+        # discretised white acceleration: per axis [[dt^4/4, dt^3/2], [dt^3/2, dt^2]] q
+        Q1 = q * np.array([[dt**4 / 4.0, dt**3 / 2.0], [dt**3 / 2.0, dt**2]])
+        Q = np.zeros((4, 4))
+        Q[np.ix_([0, 2], [0, 2])] = Q1
+        Q[np.ix_([1, 3], [1, 3])] = Q1
+        return F @ self.x, F @ self.P @ F.T + Q
+
+    def update(self, t: float, x: float, y: float) -> bool:
+        """Add one position measurement; returns False if it was gated out.
+
+        Samples at or before the last accepted time are refused (the caller validates
+        stamps; this keeps the filter consistent if it does not).
+        """
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y)):
+            self.rejected += 1
+            return False
+        if self.t is None:
+            self._start(t, x, y)
+            return True
+        dt = t - self.t
+        if dt <= 0.0:
+            self.rejected += 1
+            return False
+        xp, Pp = self._predicted(dt)
+        innov = np.array([x - xp[0], y - xp[1]])
+        if float(np.hypot(*innov)) > self.p.max_speed * dt + self.p.gate_margin:
+            self.rejected += 1
+            self.rejected_in_row += 1
+            if self.rejected_in_row >= self.p.reinit_after:
+                self._start(t, x, y)
+                return True
+            return False
+        self.rejected_in_row = 0
+        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        K = Pp[:, :2] @ np.linalg.inv(S)
+        self.x = xp + K @ innov
+        self.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ Pp
+        self.t = t
+        self._update_heading(dt)
+        self._update_turn(t, x, y)
+        return True
+
+    def _update_turn(self, t: float, x: float, y: float) -> None:
+        """Run the turn model while walking (see the module docstring)."""
+        if not self._moving:
+            self.turn = None
+        elif self.turn is not None:
+            self.turn.update(t, x, y)
+            self.heading, self.turn_rate = self.turn.heading, self.turn.turn_rate
+        else:
+            vx, vy = float(self.x[2]), float(self.x[3])
+            speed = math.hypot(vx, vy)
+            if speed >= self.p.turn_model_speed:
+                self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
+
+    def _hold_stop_direction(self) -> None:
+        """The direction of the last STOP_DISPLACEMENT walked: the velocity's direction
+        (and the turn model's, whose speed goes to zero) is noisiest exactly when the
+        person slows down, the displacement's is not. A fixed time window was too short
+        for a slow final stretch (1 m/s^2 stops cover 0.125 m in their last 0.5 s), so
+        the direction fell back to a heading already swung by noise (0.58 rad off)."""
+        if self._trail:
+            _, x1, y1 = self._trail[-1]
+            for _, x0, y0 in reversed(self._trail):
+                if math.hypot(x1 - x0, y1 - y0) >= STOP_DISPLACEMENT:
+                    self.heading = math.atan2(y1 - y0, x1 - x0)
+                    break
+
+    def _hold_below(self) -> float:
+        """Speed below which the walking direction is held (m/s)."""
+        sigma_v = math.sqrt(max(float(self.P[2, 2] + self.P[3, 3]) / 2.0, 0.0))
+        return max(self.p.heading_speed, self.p.heading_sigmas * sigma_v)
+
+    def _update_heading(self, dt: float) -> None:
+        vx, vy = float(self.x[2]), float(self.x[3])
+        speed, hold = math.hypot(vx, vy), self._hold_below()
+        # a standing track resumes only above RESUME_FACTOR x the hold speed: a stop's
+        # speed hovers about the threshold, and each restart took the direction of a
+        # noisy near-zero velocity (then held it: 0.58 rad off at the figure-8's end)
+        if speed < hold or (not self._moving and speed < RESUME_FACTOR * hold):
+            # standing (or too uncertain to tell): hold the direction, let the turn rate decay
+            if self._moving:
+                self._moving = False
+                self._hold_stop_direction()
+            self.turn_rate *= self._blend(dt, keep=True)
+            return
+        # low-passed: with dropouts, latency and noise the per-sample direction jitters,
+        # and a robot that may not reverse turns a jittered final heading into a loop
+        new = math.atan2(vy, vx)
+        self._moving = True
+        self._trail.append((self.t or 0.0, float(self.x[0]), float(self.x[1])))
+        while self._trail and self._trail[0][0] < (self.t or 0.0) - self.p.stop_window:
+            self._trail.popleft()
+        if self.turn is not None:
+            return  # the turn model supplies the direction and its rate (_update_turn)
+        rate = wrap(new - self.heading) / dt
+        a = self._blend(dt, keep=False)
+        self.turn_rate += a * (rate - self.turn_rate)
+        self.heading = new
+
+    def _blend(self, dt: float, keep: bool) -> float:
+        tau = self.p.turn_tau
+        a = 1.0 if tau <= 0.0 else dt / (tau + dt)
+        return 1.0 - a if keep else a
+
+    def state(self, t: float | None = None) -> PersonState:
+        """The person at time ``t`` (default: the last sample), extrapolated at constant
+        velocity for at most ``max_predict`` seconds."""
+        if self.t is None:
+            raise RuntimeError("no person measurement yet")
+        dt = 0.0 if t is None else min(max(t - self.t, 0.0), self.p.max_predict)
+        x, y, vx, vy = (float(v) for v in self.x)
+        w = self.turn_rate if self._moving else 0.0
+        return PersonState(x + vx * dt, y + vy * dt, wrap(self.heading + w * dt), vx, vy, w)

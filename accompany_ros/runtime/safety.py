@@ -1,0 +1,144 @@
+"""Safety limiter: the last word on every published command, whatever the control law said.
+
+Two rules, applied after the controller (and after the stop ramp) in this order:
+
+1. **Clearance**: the robot's own motion may close the distance to the person or to an
+   obstacle only as fast as it can still stop before the hard minimum. For each object,
+   the closing speed caused by the command is ``v cos(phi)`` (``phi`` the bearing of the
+   object from the robot's heading; turning in place changes no centre distance), and it
+   is capped at the speed from which a brake at ``decel`` after ``reaction_time`` stops
+   within the free distance: ``v t_r + v^2 / (2 a) = gap``. A person walking toward the
+   robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
+   creates motion (reversing away is the controller's business), and objects behind
+   the direction of motion do not limit it.
+2. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
+   the last published command, so no command spike leaves the node even if the
+   controller was reset or produced NaN.
+
+Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
+obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
+discrete steps and the base's lag do not cross the minimum.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.limits import Limiter
+from accompany_ros.core.params import LimitParams, param
+
+NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyParams:
+    """Clearance rule of the safety limiter (the limits come from ``limits.*``)."""
+
+    enabled: bool = param(True, "apply the clearance rule (the velocity and acceleration limits always apply)")
+    person_min: float = param(0.45, "hard minimum robot-person distance, centre to centre", "m", 0.0, 3.0)
+    obstacle_min: float = param(0.05, "hard minimum obstacle clearance, edge to edge", "m", 0.0, 3.0)
+    buffer: float = param(0.05, "extra distance kept on top of both minima", "m", 0.0, 1.0)
+    decel: float = param(1.5, "deceleration the stop is planned with (capped by limits.a_max)", "m/s^2", 0.05, 50.0)
+    reaction_time: float = param(0.15, "delay before braking takes effect (control period + base lag)", "s", 0.0, 2.0)
+    person_motion: bool = param(True, "count a person walking toward the robot against the stopping budget")
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyStatus:
+    """What the limiter did on the last step (for diagnostics)."""
+
+    v_cap: float  # largest forward/backward speed the clearance rule allowed (m/s)
+    limiting: str  # "", "person" or "obstacle": which object set v_cap
+    clearance_person: float  # centre distance minus person_min (m)
+    clearance_obstacle: float  # smallest edge clearance minus obstacle_min (m)
+    scaled: bool  # the clearance rule changed v
+
+
+def stopping_speed(gap: float, decel: float, reaction_time: float) -> float:
+    """Largest speed from which ``v t_r + v^2/(2 a) <= gap`` (0 when there is no gap)."""
+    if gap <= 0.0:
+        return 0.0
+    at = decel * reaction_time
+    return -at + math.sqrt(at * at + 2.0 * decel * gap)
+
+
+class SafetyLimiter:
+    """Call with the controller's command and the world as the node sees it."""
+
+    def __init__(self, params: SafetyParams, limits: LimitParams, robot_radius: float) -> None:
+        self.p = params
+        self.limits = limits
+        self.robot_radius = robot_radius
+        self.limiter = Limiter(limits, accel_limit=True)
+        self.limiter.reset(0.0, 0.0)  # a base starts at rest; the node resets to the measured velocity
+        self.status = SafetyStatus(math.inf, "", math.inf, math.inf, False)
+        self.scaled_steps = 0
+
+    @property
+    def decel(self) -> float:
+        a = self.limits.a_max
+        return self.p.decel if not math.isfinite(a) or a <= 0.0 else min(self.p.decel, a)
+
+    def reset(self, v: float = 0.0, w: float = 0.0) -> None:
+        """Start the acceleration limit from (v, w), e.g. the measured velocity at start."""
+        self.limiter.reset(v, w)
+
+    def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES) -> tuple[float, float]:
+        if not (math.isfinite(v) and math.isfinite(w)):
+            v, w = 0.0, 0.0
+        v_in = v
+        if self.p.enabled:
+            v = self._clearance(v, robot, person, obstacles)
+        if v != v_in:
+            self.scaled_steps += 1
+        self.status = dataclasses.replace(self.status, scaled=v != v_in)
+        return self.limiter(v, w, dt)
+
+    def _clearance(self, v: float, robot: Pose, person: PersonState | None,
+                   obstacles: NDArray[np.float64]) -> float:
+        p = self.p
+        hx, hy = math.cos(robot.th), math.sin(robot.th)
+        cap = math.inf
+        limiting = ""
+        c_person = c_obst = math.inf
+        if person is not None and all(math.isfinite(x) for x in (person.x, person.y)):
+            dx, dy = person.x - robot.x, person.y - robot.y
+            dist = math.hypot(dx, dy)
+            c_person = dist - p.person_min
+            # the person's own approach (u . v_p < 0) eats into the budget
+            toward = 0.0
+            if p.person_motion and dist > 1e-9:
+                toward = max(-(dx * person.vx + dy * person.vy) / dist, 0.0)
+            c = self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
+            if c < cap:
+                cap, limiting = c, "person"
+        for ox, oy, r in obstacles:
+            dx, dy = float(ox) - robot.x, float(oy) - robot.y
+            dist = math.hypot(dx, dy)
+            clear = dist - float(r) - self.robot_radius - p.obstacle_min
+            c_obst = min(c_obst, clear)
+            c = self._cap(dx, dy, dist, clear - p.buffer, 0.0, hx, hy, v)
+            if c < cap:
+                cap, limiting = c, "obstacle"
+        self.status = SafetyStatus(cap, limiting, c_person, c_obst, False)
+        if abs(v) > cap:
+            v = math.copysign(cap, v)
+        return v
+
+    def _cap(self, dx: float, dy: float, dist: float, gap: float, toward: float, hx: float, hy: float,
+             v: float) -> float:
+        """Largest |v| whose closing speed toward this object is still stoppable."""
+        if dist <= 1e-9:
+            return 0.0
+        cos_phi = (dx * hx + dy * hy) / dist
+        closing_per_v = cos_phi if v >= 0.0 else -cos_phi  # distance lost per unit of |v|
+        if closing_per_v <= 0.0:
+            return math.inf  # the object is not in the direction of motion
+        allowed = stopping_speed(gap, self.decel, self.p.reaction_time) - toward
+        return max(allowed, 0.0) / closing_per_v

@@ -1,0 +1,104 @@
+"""The in-process runners: person, controller and base stepped at the controller's rate.
+
+:func:`run` feeds the controller the true person state (the paper's tables);
+:func:`run_sensed` sees the person through the sim world's pose source (VICON or
+AmfiTrack, with its faults) and drives the same :class:`~accompany_ros.runtime.pipeline.Pipeline`
+as the controller node: gates, placement at the stamp, estimator, supervisor, control law,
+safety limiter. Only DDS transport is left out. Both step at the controller's fixed rate
+(100 Hz by default, the same for every method) and are deterministic for a given
+scenario and seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.controller import AccompanyController
+from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
+from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.pipeline import Pipeline
+from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
+from accompany_ros.runtime.supervisor import SupervisorParams
+from accompany_ros.sim.base import DiffDriveBase
+from accompany_ros.sim.scenario import Scenario
+from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
+
+
+def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
+        accel_limit: bool | None = None, safety: SafetyLimiter | None = None) -> Trajectory:
+    """Run one scenario in-process, far faster than real time; ``safety`` (if given)
+    filters every command after the controller, as in the node."""
+    cfg = dataclasses.replace(cfg, side=scenario.side)
+    person_model = scenario.person_model()
+    duration = min(scenario.duration, person_model.duration + 5.0)
+    dt = 1.0 / cfg.rate_hz
+    n = int(round(duration / dt)) + 1
+    ctrl = AccompanyController(cfg, accel_limit)
+    p0 = person_model.state(0.0)
+    robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(p0))
+    log = np.zeros((n, 13))
+    for i in range(n):
+        t = i * dt
+        ps = person_model.state(t)
+        pose = robot.pose
+        out = ctrl.step(t, pose, (robot.v, robot.w), ps, scenario.obstacles)
+        v, w = out.v, out.w
+        if safety is not None:
+            v, w = safety(v, w, dt, pose, ps, scenario.obstacles)
+        log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
+                  out.desired.x, out.desired.y, out.reference.x, out.reference.y)
+        robot.step(v, w, dt)
+    return _trajectory(log, scenario, cfg)
+
+
+def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig) -> Trajectory:
+    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y)."""
+    return Trajectory(
+        t=log[:, 0], robot=log[:, 1:4], person=log[:, 4:7], cmd=log[:, 7:9],
+        desired=np.column_stack([log[:, 9:11], log[:, 6]]),
+        reference=np.column_stack([log[:, 11:13], log[:, 3]]),
+        obstacles=sc.obstacles, side=sc.side, rho_d=cfg.rho_d, robot_radius=cfg.robot_radius,
+    )
+
+
+
+
+@functools.cache
+def amfitrack_estimator() -> EstimatorParams:
+    """The person tracker for AmfiTrack's range-dependent noise: ``config/amfitrack.yaml``,
+    the overlay the controller node loads on the robot."""
+    return load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml", "controller", "estimator.")
+
+
+def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
+               estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
+               supervisor: SupervisorParams | None = None) -> Trajectory:
+    """One scenario with the person seen through ``sensor`` and the robot's whole chain."""
+    cfg = dataclasses.replace(cfg, side=sc.side)
+    world = SimWorld(sc, sensor, WorldParams(step_hz=cfg.rate_hz, seed=seed))
+    if estimator is None and sensor.source == "amfitrack":
+        estimator = amfitrack_estimator()
+    pipe = Pipeline(cfg, supervisor, estimator, safety)
+    pipe.set_obstacles(sc.obstacles)
+    n = int(round(world.duration * world.world.step_hz)) + 1
+    log = np.zeros((n, 13))
+    for i in range(n):
+        t, robot = world.t, world.robot
+        pipe.on_odom(t, robot, world.base.v, world.base.w, t)
+        for s in world.sense():
+            pipe.on_person(s.stamp, s.x, s.y, s.in_robot_frame, t)
+        cmd = pipe.tick(t)
+        p = world.person
+        out = cmd.output
+        d = (math.nan, math.nan) if out is None else (out.desired.x, out.desired.y)
+        ref = (math.nan, math.nan) if out is None else (out.reference.x, out.reference.y)
+        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref)
+        if i < n - 1:
+            world.step(cmd.v, cmd.w)
+    return _trajectory(log, sc, cfg)

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: test demo lint bench clean
+.PHONY: test test-fast demo lint bench clean
 
 $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,6 +21,10 @@ lint: $(BIN)/.installed
 
 test: lint
 	$(BIN)/pytest
+
+# everything but the tests that start processes or a DDS graph
+test-fast: lint
+	$(BIN)/pytest -m "not graph"
 
 demo: $(BIN)/.installed
 	$(BIN)/accompany demo

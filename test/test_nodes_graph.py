@@ -24,6 +24,8 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
+
 _ids = itertools.count()
 CFG = ControllerConfig()
 #: bag vs in-process (m, rad, s)

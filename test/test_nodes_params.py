@@ -9,8 +9,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from accompany_ros.core.params import config_dir, load_params_file, read_ros_params
 from accompany_ros.runtime.estimator import EstimatorParams
+
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
 BIN = Path(sys.executable).parent
 

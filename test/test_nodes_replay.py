@@ -7,10 +7,13 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from accompany_ros.bench.graph import bin_dir, graph_env
+
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
 N, RATE = 100, 50.0  # messages, Hz: a 2 s bag
 

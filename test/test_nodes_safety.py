@@ -21,6 +21,8 @@ from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.params import ControllerConfig, config_dir
 from accompany_ros.runtime.safety import SafetyParams
 
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
+
 CFG = ControllerConfig()
 SCENARIOS = Path(__file__).parents[1] / "config" / "scenarios"
 BIN = Path(sys.executable).parent

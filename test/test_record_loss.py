@@ -13,9 +13,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 from rosbags.highlevel import AnyReader
 
 from accompany_ros.evaluate.repair import repair
+
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
 BIN = Path(sys.executable).parent
 FLUSH = 0.5  # s, the recorder's default flush period

@@ -17,8 +17,7 @@ measured robot would feed the inner loop's tracking error back into the filter: 
 force is one-sided and steep just inside rho_d (5 N/m against k = 1 N/m), so a robot
 that wobbles about rho_d under sensing noise, or swerves toward the person round an
 obstacle, charges X_e outward and the reference then needs seconds to come back
-(measured on 200 placements under 3 cm noise, 30 % dropout and 100 ms latency: P_fail
-17.5 % at the robot against 6.0 % at X_u; clean 3.0 % against 4.5 %). The robot is
+(docs/tuning.md has the measurement). The robot is
 kept out of the intimate zone by tracking a reference that the force keeps out of it,
 and by the safety limiter.
 

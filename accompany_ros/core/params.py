@@ -59,7 +59,8 @@ class AdmittanceParams:
     makes the reference race toward X_d and overshoot (paper-notes section 10). We keep
     the paper's structure and its force (gamma = 3, n = 3) and choose a slower, critically
     damped filter: the trade is a smoother approach (lower V_RMS) for a longer
-    convergence time. The paper's values are kept in ``config/controller_paper.yaml``.
+    convergence time. The paper's value is in each parameter's description; the reasons
+    are in docs/tuning.md.
     """
 
     m_xy: float = param(1.0, "virtual mass i on x and y (retuned; paper 0.01)", "kg", 1e-4, 1e3)
@@ -88,7 +89,7 @@ class InnerLoopParams:
 
 @dataclasses.dataclass(frozen=True)
 class LimitParams:
-    """Command limits for a 40 kg indoor base. NaN switches an acceleration limit off."""
+    """Command limits for a 40 kg indoor base; ``accel_limit`` switches the acceleration limits off."""
 
     v_max: float = param(2.0, "maximum forward speed", "m/s", 0.0, 5.0)
     v_min: float = param(0.0, "minimum (reverse) speed; 0 = never reverse beside a person", "m/s", -5.0, 0.0)

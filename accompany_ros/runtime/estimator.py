@@ -16,10 +16,8 @@ a coordinated-turn EKF on (x, y, heading, speed, turn rate) runs beside it, star
 the constant-velocity track (whose velocity gives it a well-conditioned first heading),
 and supplies the walking direction and the turn rate; a constant turn is tracked without
 lag. Position and velocity stay with the linear filter, which also owns the glitch gate.
-Below the hold speed the turn model stops and the direction is held as above. Measured
-on the figure-8 (VICON, 100 Hz) with 3 cm noise, 30 % dropout and 100 ms latency: heading
-error 0.041 rad RMS against 0.084 for the constant-velocity filter alone, turn-rate error
-0.087 rad/s against 0.153; without the faults 0.027 rad against 0.065. Without the turn
+Below the hold speed the turn model stops and the direction is held as above (the
+heading errors with and without it are in docs/tuning.md). Without the turn
 model (``turn_model_speed`` above ``max_speed``) the turn rate is the low-passed rate of
 change of the velocity's direction.
 

@@ -54,9 +54,8 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
     boundary's arc on the committed half, so as the desired pose walks through the
     obstacle the target slides round the arc on the robot's side, level with it. (Moved
     radially, a target entering the obstacle sat on the near side, behind a robot already
-    beside the obstacle, which stalled there; then it jumped to the far side. Measured on
-    200 placements: the robot fell 1.5 m behind the person at worst (median) and passed
-    at 0.10 m clearance; now 1.3 m and 0.23 m.)"""
+    beside the obstacle, which stalled there; then it jumped to the far side: see
+    docs/tuning.md.)"""
     x, y = target.x, target.y
     for i, (ox, oy, r) in enumerate(obstacles):
         keep = float(r) + robot_radius + margin

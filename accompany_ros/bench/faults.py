@@ -73,15 +73,74 @@ def t_uc_after_convergence(log: Trajectory, t_end: float = math.inf) -> tuple[bo
     return m.converged, m.t_converge, float(np.sum(sample_dt(log.t)[out]))
 
 
-def _follow_job(job: tuple[str, ControllerConfig, SensorParams, int]) -> dict[str, Any]:
+@dataclasses.dataclass(frozen=True)
+class FollowRun:
+    """One following run of the sweep (figure-8 or straight walk, one fault seed)."""
+
+    scenario: str
+    seed: int
+    converged: bool
+    t_converge: float  # s
+    t_uc_after: float  # s out of the comfort band after convergence
+    t_uc_walking: float  # the same without the person's final stop
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepArm:
+    """The clean or the faulty half of the sweep."""
+
+    follow: list[FollowRun]
+    p_fail: float  # fraction of the placements
+
+    @property
+    def t_uc_after_max(self) -> float:
+        return max(r.t_uc_after for r in self.follow)
+
+    @property
+    def t_uc_walking_max(self) -> float:
+        return max(r.t_uc_walking for r in self.follow)
+
+    @property
+    def all_converged(self) -> bool:
+        return all(r.converged for r in self.follow)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"follow": [dataclasses.asdict(r) for r in self.follow], "t_uc_after_max": self.t_uc_after_max,
+                "t_uc_walking_max": self.t_uc_walking_max, "all_converged": self.all_converged,
+                "p_fail": self.p_fail}
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    source: str
+    faults: Faults
+    trials: int
+    seed: int
+    clean: SweepArm
+    faulty: SweepArm
+    elapsed_s: float = 0.0
+    runner: str = "in-process (SimWorld sensing + runtime pipeline: gates, estimator, supervisor, controller, safety)"
+
+    @property
+    def passed(self) -> dict[str, bool]:
+        c, f = self.clean, self.faulty
+        return {"t_uc_after_zero": f.t_uc_after_max == 0.0 and c.t_uc_after_max == 0.0,
+                "p_fail_within_5_points": abs(f.p_fail - c.p_fail) <= PFAIL_TOLERANCE + 1e-12}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"source": self.source, "faults": dataclasses.asdict(self.faults), "trials": self.trials,
+                "seed": self.seed, "runner": self.runner, "clean": self.clean.to_dict(),
+                "faulty": self.faulty.to_dict(), "pass": self.passed, "elapsed_s": self.elapsed_s}
+
+
+def _follow_job(job: tuple[str, ControllerConfig, SensorParams, int]) -> FollowRun:
     name, cfg, sensor, seed = job
     sc = tables.figure8_scenario() if name == "figure8" else tables.straight_scenario("left", (0.0, 2.0, 0.0))
     log = run_sensed(sc, cfg, sensor, seed)
     conv, t_conv, t_uc = t_uc_after_convergence(log)
     # the walk alone, without the person's final stop (see the module notes)
     t_uc_walk = t_uc_after_convergence(log, sc.person_model().duration)[2]
-    return {"scenario": name, "seed": seed, "converged": conv, "t_converge": round(t_conv, 2), "t_uc_after": t_uc,
-            "t_uc_walking": t_uc_walk}
+    return FollowRun(name, seed, conv, round(t_conv, 2), t_uc, t_uc_walk)
 
 
 def _trial_job(job: tuple[ControllerConfig, tuple[float, float], SensorParams, int]) -> bool:
@@ -93,40 +152,32 @@ def _trial_job(job: tuple[ControllerConfig, tuple[float, float], SensorParams, i
 
 
 def sweep(cfg: ControllerConfig, faults: Faults, source: str, trials: int, seed: int, seeds: int,
-          workers: int) -> dict[str, Any]:
+          workers: int) -> SweepResult:
     cfg = dataclasses.replace(cfg, method="admittance")
     placements = tables.random_placements(cfg, trials, seed)
-    out: dict[str, Any] = {"source": source, "faults": dataclasses.asdict(faults), "trials": trials, "seed": seed,
-                           "runner": "in-process (SimWorld sensing + runtime pipeline: gates, estimator, supervisor, controller, safety)"}
+    arms = {}
     for label, on in (("clean", False), ("faulty", True)):
         sensor = faults.sensor(source, on)
         follow = [(name, cfg, sensor, seed + k) for name in ("figure8", "straight") for k in range(seeds)]
         rows = tables._pool_map(_follow_job, follow, workers)
         fails = tables._pool_map(_trial_job, [(cfg, p, sensor, seed + i) for i, p in enumerate(placements)], workers)
-        out[label] = {"follow": rows, "t_uc_after_max": max(r["t_uc_after"] for r in rows),
-                      "t_uc_walking_max": max(r["t_uc_walking"] for r in rows),
-                      "all_converged": all(r["converged"] for r in rows), "p_fail": sum(fails) / len(fails)}
-    c, f = out["clean"], out["faulty"]
-    out["pass"] = {"t_uc_after_zero": f["t_uc_after_max"] == 0.0 and c["t_uc_after_max"] == 0.0,
-                   "p_fail_within_5_points": abs(f["p_fail"] - c["p_fail"]) <= PFAIL_TOLERANCE + 1e-12}
-    return out
+        arms[label] = SweepArm(rows, sum(fails) / len(fails))
+    return SweepResult(source, faults, trials, seed, arms["clean"], arms["faulty"])
 
 
-def format_sweep(res: dict[str, Any]) -> str:
-    fl = res["faults"]
-    lines = [f"Fault sweep ({res['runner']}, {res['source']}): faulty = {fl['dropout']:.0%} dropout, "
-             f"{fl['latency'] * 1e3:.0f} ms latency (+{fl['jitter'] * 1e3:.0f} ms jitter), {fl['noise'] * 100:.0f} cm noise",
+def format_sweep(res: SweepResult) -> str:
+    fl = res.faults
+    lines = [f"Fault sweep ({res.runner}, {res.source}): faulty = {fl.dropout:.0%} dropout, "
+             f"{fl.latency * 1e3:.0f} ms latency (+{fl.jitter * 1e3:.0f} ms jitter), {fl.noise * 100:.0f} cm noise",
              f"{'':8} {'T_uc after conv. max [s]':>25} {'(walking only)':>15} {'converged':>10} {'P_fail':>7}"
-             f"  ({res['trials']} placements)"]
-    for label in ("clean", "faulty"):
-        r = res[label]
-        lines.append(f"{label:8} {r['t_uc_after_max']:25.2f} {r['t_uc_walking_max']:15.2f} {str(r['all_converged']):>10} "
-                     f"{r['p_fail']:7.0%}")
-    for label in ("clean", "faulty"):
-        per = "  ".join(f"{r['scenario']}#{r['seed']} conv {r['t_converge']:.1f} s T_uc {r['t_uc_after']:.2f}"
-                        for r in res[label]["follow"])
+             f"  ({res.trials} placements)"]
+    for label, r in (("clean", res.clean), ("faulty", res.faulty)):
+        lines.append(f"{label:8} {r.t_uc_after_max:25.2f} {r.t_uc_walking_max:15.2f} {str(r.all_converged):>10} "
+                     f"{r.p_fail:7.0%}")
+    for label, r in (("clean", res.clean), ("faulty", res.faulty)):
+        per = "  ".join(f"{f.scenario}#{f.seed} conv {f.t_converge:.1f} s T_uc {f.t_uc_after:.2f}" for f in r.follow)
         lines.append(f"  {label}: {per}")
-    lines.append("pass: " + ", ".join(f"{k}={v}" for k, v in res["pass"].items()))
+    lines.append("pass: " + ", ".join(f"{k}={v}" for k, v in res.passed.items()))
     return "\n".join(lines)
 
 
@@ -153,6 +204,6 @@ def run_faults(args: argparse.Namespace) -> int:
     workers = args.workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
     res = sweep(tables.default_config(), faults, args.source, args.trials, args.seed, args.seeds, workers)
-    res["elapsed_s"] = round(time.perf_counter() - t0, 1)
-    print(json.dumps(res) if args.json else format_sweep(res) + f"\n({res['elapsed_s']} s on {workers} workers)")
-    return 0 if all(res["pass"].values()) else 1
+    res = dataclasses.replace(res, elapsed_s=round(time.perf_counter() - t0, 1))
+    print(json.dumps(res.to_dict()) if args.json else format_sweep(res) + f"\n({res.elapsed_s} s on {workers} workers)")
+    return 0 if all(res.passed.values()) else 1

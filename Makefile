@@ -22,9 +22,9 @@ lint: $(BIN)/.installed
 test: lint
 	$(BIN)/pytest
 
-# everything but the tests that start processes or a DDS graph
+# everything but the tests that start processes or a DDS graph, and the long in-process ones
 test-fast: lint
-	$(BIN)/pytest -m "not graph"
+	$(BIN)/pytest -m "not graph and not slow"
 
 demo: $(BIN)/.installed
 	$(BIN)/accompany demo

@@ -30,31 +30,49 @@ from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
 
 
+class InProcessRun:
+    """One scenario stepped in-process: :meth:`step` is one control period (person model,
+    controller, optional safety filter, base), returning that period's log row. :func:`run`
+    drives it to the end; ``accompany bench step`` times each call."""
+
+    def __init__(self, scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
+                 accel_limit: bool | None = None, safety: SafetyLimiter | None = None) -> None:
+        self.scenario = scenario
+        self.cfg = dataclasses.replace(cfg, side=scenario.side)
+        self.person_model = scenario.person_model()
+        duration = min(scenario.duration, self.person_model.duration + 5.0)
+        self.dt = 1.0 / self.cfg.rate_hz
+        self.n = int(round(duration / self.dt)) + 1
+        self.ctrl = AccompanyController(self.cfg, accel_limit)
+        self.robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(self.person_model.state(0.0)))
+        self.safety = safety
+
+    def step(self, i: int) -> tuple[float, ...]:
+        """Step ``i`` (at t = i dt): the row (t, robot x y th, person x y th, v, w,
+        desired x y, reference x y) logged before the base moves."""
+        t = i * self.dt
+        ps = self.person_model.state(t)
+        robot = self.robot
+        pose = robot.pose
+        obstacles = self.scenario.obstacles
+        out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles)
+        v, w = out.v, out.w
+        if self.safety is not None:
+            v, w = self.safety(v, w, self.dt, pose, ps, obstacles)
+        robot.step(v, w, self.dt)
+        return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
+                out.desired.x, out.desired.y, out.reference.x, out.reference.y)
+
+
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
         accel_limit: bool | None = None, safety: SafetyLimiter | None = None) -> Trajectory:
     """Run one scenario in-process, far faster than real time; ``safety`` (if given)
     filters every command after the controller, as in the node."""
-    cfg = dataclasses.replace(cfg, side=scenario.side)
-    person_model = scenario.person_model()
-    duration = min(scenario.duration, person_model.duration + 5.0)
-    dt = 1.0 / cfg.rate_hz
-    n = int(round(duration / dt)) + 1
-    ctrl = AccompanyController(cfg, accel_limit)
-    p0 = person_model.state(0.0)
-    robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(p0))
-    log = np.zeros((n, 13))
-    for i in range(n):
-        t = i * dt
-        ps = person_model.state(t)
-        pose = robot.pose
-        out = ctrl.step(t, pose, (robot.v, robot.w), ps, scenario.obstacles)
-        v, w = out.v, out.w
-        if safety is not None:
-            v, w = safety(v, w, dt, pose, ps, scenario.obstacles)
-        log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
-                  out.desired.x, out.desired.y, out.reference.x, out.reference.y)
-        robot.step(v, w, dt)
-    return _trajectory(log, scenario, cfg)
+    sim = InProcessRun(scenario, cfg, base, accel_limit, safety)
+    log = np.zeros((sim.n, 13))
+    for i in range(sim.n):
+        log[i] = sim.step(i)
+    return _trajectory(log, scenario, sim.cfg)
 
 
 def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig) -> Trajectory:

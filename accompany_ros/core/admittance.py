@@ -31,8 +31,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.force import interaction_force
 from accompany_ros.core.geometry import wrap
@@ -48,40 +46,45 @@ def stable_step(m: float, b: float, k: float) -> float:
     return (-2.0 * b + math.sqrt(4.0 * b * b + 16.0 * k * m)) / (2.0 * k)
 
 
+Vec3 = tuple[float, float, float]
+
+
 class AdmittanceFilter:
-    """Second-order reference filter driven by the interaction force."""
+    """Second-order reference filter driven by the interaction force.
+
+    The state is kept in plain floats (x, y, th): numpy buys nothing on 3-vectors and
+    costs a microsecond per operation; the arithmetic is the same, term by term."""
 
     def __init__(self, params: AdmittanceParams, rho_d: float) -> None:
         self.p = params
         self.rho_d = rho_d
-        self.m = np.array([params.m_xy, params.m_xy, params.m_th])
-        self.b = np.array([params.b_xy, params.b_xy, params.b_th])
-        self.k = np.array([params.k_xy, params.k_xy, params.k_th])
-        self.xe = np.zeros(3)
-        self.ve = np.zeros(3)
+        self.m: Vec3 = (params.m_xy, params.m_xy, params.m_th)
+        self.b: Vec3 = (params.b_xy, params.b_xy, params.b_th)
+        self.k: Vec3 = (params.k_xy, params.k_xy, params.k_th)
+        self.xe: Vec3 = (0.0, 0.0, 0.0)
+        self.ve: Vec3 = (0.0, 0.0, 0.0)
         self.initialised = False
         self.force = (0.0, 0.0)
 
-    def reset(self, robot: Pose, robot_vel: tuple[float, float, float], xd: Pose,
-              xd_vel: tuple[float, float, float]) -> None:
+    def reset(self, robot: Pose, robot_vel: Vec3, xd: Pose, xd_vel: Vec3) -> None:
         """Start the reference at the robot's pose and velocity (no jump in cmd_vel)."""
-        self.xe = np.array([robot.x - xd.x, robot.y - xd.y, wrap(robot.th - xd.th)])
-        self.ve = np.array(robot_vel) - np.array(xd_vel)
+        self.xe = (robot.x - xd.x, robot.y - xd.y, wrap(robot.th - xd.th))
+        self.ve = (robot_vel[0] - xd_vel[0], robot_vel[1] - xd_vel[1], robot_vel[2] - xd_vel[2])
         self.initialised = True
 
-    def step(self, dt: float, person_xy: tuple[float, float], xd: Pose,
-             xd_vel: tuple[float, float, float]) -> tuple[Pose, tuple[float, float, float]]:
+    def step(self, dt: float, person_xy: tuple[float, float], xd: Pose, xd_vel: Vec3) -> tuple[Pose, Vec3]:
         """Advance by ``dt``; return the reference X_u and its velocity."""
         if not self.initialised:
             raise RuntimeError("AdmittanceFilter.step before reset")
-        at = (xd.x + float(self.xe[0]), xd.y + float(self.xe[1]))
-        fx, fy = interaction_force(at, person_xy, self.rho_d, self.p.gamma, self.p.n)
+        (m0, m1, m2), (b0, b1, b2), (k0, k1, k2) = self.m, self.b, self.k
+        (x0, x1, x2), (v0, v1, v2) = self.xe, self.ve
+        fx, fy = interaction_force((xd.x + x0, xd.y + x1), person_xy, self.rho_d, self.p.gamma, self.p.n)
         self.force = (fx, fy)
-        f = np.array([fx, fy, 0.0])
-        acc = (f - self.b * self.ve - self.k * self.xe) / self.m
-        self.ve = self.ve + acc * dt
-        self.xe = self.xe + self.ve * dt
-        self.xe[2] = wrap(float(self.xe[2]))
-        xu = Pose(xd.x + float(self.xe[0]), xd.y + float(self.xe[1]), wrap(xd.th + float(self.xe[2])))
-        vu = (xd_vel[0] + float(self.ve[0]), xd_vel[1] + float(self.ve[1]), xd_vel[2] + float(self.ve[2]))
-        return xu, vu
+        # X_e'' = M^-1 (F - B X_e' - K X_e), no force on th
+        v0 = v0 + (fx - b0 * v0 - k0 * x0) / m0 * dt
+        v1 = v1 + (fy - b1 * v1 - k1 * x1) / m1 * dt
+        v2 = v2 + (0.0 - b2 * v2 - k2 * x2) / m2 * dt
+        x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, wrap(x2 + v2 * dt)
+        self.xe, self.ve = (x0, x1, x2), (v0, v1, v2)
+        xu = Pose(xd.x + x0, xd.y + x1, wrap(xd.th + x2))
+        return xu, (xd_vel[0] + v0, xd_vel[1] + v1, xd_vel[2] + v2)

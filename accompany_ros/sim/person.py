@@ -7,6 +7,8 @@ Every model gives :meth:`state(t) <PersonModel.state>`: position, walking direct
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -49,6 +51,32 @@ class StraightWalk:
         return PersonState(x0 + d * c, y0 + d * s, th, v * c, v * s, 0.0)
 
 
+class SampledColumns:
+    """``np.interp`` at one scalar abscissa for several columns sampled on the same
+    increasing ``xp``, with plain floats: one bisection, then np.interp's own arithmetic
+    (the sample itself at a knot or beyond either end, else slope * (x - x_j) + y_j with
+    slope = (y_j+1 - y_j) / (x_j+1 - x_j)), so the values are bitwise those of np.interp
+    at a fraction of its per-call cost."""
+
+    def __init__(self, xp: NDArray[np.float64], columns: Sequence[NDArray[np.float64]]) -> None:
+        self.xp: list[float] = xp.tolist()
+        self.fp: list[list[float]] = [c.tolist() for c in columns]
+        dx = np.diff(xp)
+        self.slopes: list[list[float]] = [(np.diff(c) / dx).tolist() for c in columns]
+        self._last = len(self.xp) - 1
+
+    def __call__(self, x: float) -> list[float]:
+        if x != x:  # NaN in, NaN out, as np.interp
+            return [math.nan] * len(self.fp)
+        j = bisect_right(self.xp, x) - 1
+        if j < 0:
+            return [f[0] for f in self.fp]
+        if j == self._last or self.xp[j] == x:
+            return [f[j] for f in self.fp]
+        d = x - self.xp[j]
+        return [slope[j] * d + f[j] for slope, f in zip(self.slopes, self.fp, strict=True)]
+
+
 class PathWalk:
     """Walk along a dense polyline (arc-length parametrised) at ``speed``, slowing down
     at ``decel`` to stand still at the end of the path (a person does not stop dead)."""
@@ -65,6 +93,7 @@ class PathWalk:
         self.length = float(self.s[-1])
         self._t_brake = (self.length - speed * speed / (2.0 * decel)) / speed
         self.duration = self._t_brake + speed / decel
+        self._at = SampledColumns(self.s, [points[:, 0], points[:, 1], self.heading, self.curvature])
 
     def _progress(self, t: float) -> tuple[float, float]:
         """Arc length and speed at time t."""
@@ -78,10 +107,7 @@ class PathWalk:
     def state(self, t: float) -> PersonState:
         s, v = self._progress(t)
         s = min(s, self.length)
-        x = float(np.interp(s, self.s, self.points[:, 0]))
-        y = float(np.interp(s, self.s, self.points[:, 1]))
-        th = float(np.interp(s, self.s, self.heading))
-        k = float(np.interp(s, self.s, self.curvature))
+        x, y, th, k = self._at(s)
         return PersonState(x, y, math.atan2(math.sin(th), math.cos(th)), v * math.cos(th), v * math.sin(th), k * v)
 
 

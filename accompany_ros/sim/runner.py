@@ -69,9 +69,7 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
     """Run one scenario in-process, far faster than real time; ``safety`` (if given)
     filters every command after the controller, as in the node."""
     sim = InProcessRun(scenario, cfg, base, accel_limit, safety)
-    log = np.zeros((sim.n, 13))
-    for i in range(sim.n):
-        log[i] = sim.step(i)
+    log = np.array([sim.step(i) for i in range(sim.n)], dtype=float)
     return _trajectory(log, scenario, sim.cfg)
 
 

@@ -21,12 +21,18 @@ from accompany_ros.core.geometry import to_body, wrap
 MIN_DISTANCE = 0.02
 
 
+def rows(obstacles: NDArray[np.float64]) -> list[list[float]]:
+    """The obstacle rows (x, y, r) as plain floats: iterating a numpy array row by row
+    costs far more than the few operations done per row."""
+    return np.asarray(obstacles, dtype=float).tolist()  # type: ignore[no-any-return]
+
+
 def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> Iterator[tuple[float, float, float, float]]:
     """(clearance d, bearing phi in the robot frame, unit away-vector in the robot frame)."""
-    for ox, oy, r in obstacles:
-        dx, dy = float(ox) - robot.x, float(oy) - robot.y
+    for ox, oy, r in rows(obstacles):
+        dx, dy = ox - robot.x, oy - robot.y
         dist = math.hypot(dx, dy)
-        d = dist - float(r) - robot_radius
+        d = dist - r - robot_radius
         phi = wrap(math.atan2(dy, dx) - robot.th)
         bx, by = to_body(-dx, -dy, robot.th)
         n = max(dist, 1e-9)
@@ -58,9 +64,9 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
     200 placements: the robot fell 1.5 m behind the person at worst (median) and passed
     at 0.10 m clearance; now 1.3 m and 0.23 m.)"""
     x, y = target.x, target.y
-    for i, (ox, oy, r) in enumerate(obstacles):
-        keep = float(r) + robot_radius + margin
-        dx, dy = x - float(ox), y - float(oy)
+    for i, (ox, oy, r) in enumerate(rows(obstacles)):
+        keep = r + robot_radius + margin
+        dx, dy = x - ox, y - oy
         if math.hypot(dx, dy) >= keep:
             continue
         side = (sides or {}).get(i)
@@ -68,10 +74,10 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
             nx, ny = side
             across = max(-keep, min(keep, dx * ny - dy * nx))  # along the line, orthogonal to n
             out = math.sqrt(keep * keep - across * across)
-            x, y = float(ox) + across * ny + out * nx, float(oy) - across * nx + out * ny
+            x, y = ox + across * ny + out * nx, oy - across * nx + out * ny
             continue
         if math.hypot(dx, dy) < 1e-3:
-            dx, dy = robot.x - float(ox), robot.y - float(oy)
+            dx, dy = robot.x - ox, robot.y - oy
         dist = max(math.hypot(dx, dy), 1e-9)
-        x, y = float(ox) + dx / dist * keep, float(oy) + dy / dist * keep
+        x, y = ox + dx / dist * keep, oy + dy / dist * keep
     return Pose(x, y, target.th)

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
-from accompany_ros.core.avoidance import relative
+from accompany_ros.core.avoidance import relative, rows
 from accompany_ros.core.params import BDParams
 
 #: free space beyond contact that still counts as "on the robot's way", m
@@ -121,16 +121,16 @@ class BDAvoider:
         p = self.p
         w = 0.0
         active: list[tuple[float, float, int, float, float]] = []
-        for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
+        for (ox, oy, r), (d, phi, _, _) in zip(rows(obstacles), relative(robot, obstacles, robot_radius), strict=True):
             if d > p.d_s:
                 continue
-            entry = self._side(float(ox), float(oy), phi, robot, float(r), robot_radius, pair_of)
+            entry = self._side(ox, oy, phi, robot, r, robot_radius, pair_of)
             active.append(entry)
             side = entry[2]
-            if not on_course(d, phi, float(r), robot_radius):
+            if not on_course(d, phi, r, robot_radius):
                 continue
-            centre = d + float(r) + robot_radius
-            half = math.asin(min(1.0, (float(r) + robot_radius + COURSE_MARGIN) / centre))
+            centre = d + r + robot_radius
+            half = math.asin(min(1.0, (r + robot_radius + COURSE_MARGIN) / centre))
             rep = phi - side * half  # the edge the robot must stay clear of
             w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
         self._sides = active
@@ -139,8 +139,8 @@ class BDAvoider:
     def sides(self, obstacles: NDArray[np.float64]) -> dict[int, tuple[float, float]]:
         """World unit vector toward the committed passing side per obstacle row."""
         out: dict[int, tuple[float, float]] = {}
-        for i, (ox, oy, _) in enumerate(obstacles):
+        for i, (ox, oy, _) in enumerate(rows(obstacles)):
             for x, y, _side, nx, ny in self._sides:
-                if math.hypot(x - float(ox), y - float(oy)) < SAME_OBSTACLE:
+                if math.hypot(x - ox, y - oy) < SAME_OBSTACLE:
                     out[i] = (nx, ny)
         return out

@@ -93,7 +93,7 @@ class PathWalk:
         self.length = float(self.s[-1])
         self._t_brake = (self.length - speed * speed / (2.0 * decel)) / speed
         self.duration = self._t_brake + speed / decel
-        self._at = SampledColumns(self.s, [points[:, 0], points[:, 1], self.heading, self.curvature])
+        self._at: SampledColumns | None = None  # built on first use: a scenario's validation never steps
 
     def _progress(self, t: float) -> tuple[float, float]:
         """Arc length and speed at time t."""
@@ -107,6 +107,8 @@ class PathWalk:
     def state(self, t: float) -> PersonState:
         s, v = self._progress(t)
         s = min(s, self.length)
+        if self._at is None:
+            self._at = SampledColumns(self.s, [self.points[:, 0], self.points[:, 1], self.heading, self.curvature])
         x, y, th, k = self._at(s)
         return PersonState(x, y, math.atan2(math.sin(th), math.cos(th)), v * math.cos(th), v * math.sin(th), k * v)
 

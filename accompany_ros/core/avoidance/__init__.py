@@ -24,7 +24,8 @@ MIN_DISTANCE = 0.02
 def rows(obstacles: NDArray[np.float64]) -> list[list[float]]:
     """The obstacle rows (x, y, r) as plain floats: iterating a numpy array row by row
     costs far more than the few operations done per row."""
-    return np.asarray(obstacles, dtype=float).tolist()  # type: ignore[no-any-return]
+    out: list[list[float]] = np.asarray(obstacles, dtype=float).tolist()
+    return out
 
 
 def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> Iterator[tuple[float, float, float, float]]:

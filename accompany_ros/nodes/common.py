@@ -141,15 +141,9 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
 
 
 def message_class(msgtype: str) -> Any:
-    """``pkg/msg/Name`` -> the rclpy message class (rosidl_runtime_py is not in the wheels)."""
-    import importlib
+    """``pkg/msg/Name`` -> the rclpy message class, only for installed ROS interface packages
+    (see :mod:`accompany_ros.nodes.interfaces`: a name from a bag or a peer never chooses the
+    module that is imported)."""
+    from accompany_ros.nodes import interfaces
 
-    parts = msgtype.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3:
-        raise StartError(f"not a message type: {msgtype!r}")
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError) as err:
-        raise StartError(f"message type {msgtype!r} is not installed") from err
+    return interfaces.message_class(msgtype)

@@ -8,6 +8,14 @@ typed by the bag's connection. Timing follows the log times, scaled by ``--rate`
 so nodes with ``use_sim_time`` follow the bag. ``--wait`` holds the start for up to that
 many seconds until every topic has a subscriber (DDS discovery takes a moment; messages
 published before a subscriber matched are not delivered).
+
+Types: a topic is played only if its type is an installed ROS interface
+(:mod:`accompany_ros.nodes.interfaces`); the bag never chooses which module is imported.
+Topics of other types are skipped with one line each; a bag with nothing playable is one
+line and exit 2. QoS: each topic is published with the reliability and durability its
+recorded publishers offered (metadata ``offered_qos_profiles``; ``ros2 bag play`` does
+the same); a topic without a recorded profile, or whose publishers disagreed, gets the
+reliable, volatile, depth-10 default.
 """
 
 from __future__ import annotations
@@ -19,13 +27,18 @@ from pathlib import Path
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
-from rclpy.utilities import remove_ros_args
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import Connection, QosDurability, QosReliability
+from rosbags.rosbag2 import ReaderError
+from rosbags.typesys import TypesysError
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from accompany_ros.nodes.common import RELIABLE_QOS, StartError, message_class, run, sec_to_stamp
-from accompany_ros.nodes.record_node import BEST_EFFORT_TOPICS
+from accompany_ros.nodes.common import RELIABLE_QOS, StartError, run, sec_to_stamp
+from accompany_ros.nodes.interfaces import InterfaceError, message_class
+
+#: publisher queue depth when the bag's profile says KEEP_ALL / unknown depth
+REPLAY_DEPTH = 10
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -56,18 +69,43 @@ class ReplayNode(Node):
         try:
             self.reader = AnyReader([opts.bag])
             self.reader.open()
-        except (AnyReaderError, OSError) as err:
+        except (AnyReaderError, ReaderError, TypesysError, OSError) as err:
             raise StartError(f"cannot read bag {opts.bag}: {err}") from err
-        conns = [c for c in self.reader.connections if opts.topics is None or c.topic in opts.topics]
-        if not conns:
+        wanted = [c for c in self.reader.connections if opts.topics is None or c.topic in opts.topics]
+        if not wanted:
             raise StartError(f"none of the requested topics is in {opts.bag}")
-        self.conns = conns
         self.pubs = {}
-        for c in conns:
-            qos = qos_profile_sensor_data if c.topic in BEST_EFFORT_TOPICS else RELIABLE_QOS
-            self.pubs[c.id] = self.create_publisher(message_class(c.msgtype), remap.get(c.topic, c.topic), qos)
+        skipped: list[str] = []
+        for c in wanted:
+            try:
+                cls = message_class(c.msgtype)
+            except InterfaceError as err:
+                skipped.append(f"skipped {c.topic}: {err}")
+                continue
+            self.pubs[c.id] = self.create_publisher(cls, remap.get(c.topic, c.topic), offered_qos(c))
+        if not self.pubs:  # one line: nothing of the bag can be played
+            raise StartError(f"nothing to play in {opts.bag}: " + "; ".join(skipped))
+        for line in skipped:
+            print(f"replay: {line}", file=sys.stderr)
+        self.conns = [c for c in wanted if c.id in self.pubs]
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if opts.clock else None
         self.count = 0
+
+
+def offered_qos(conn: Connection) -> QoSProfile:
+    """The publisher QoS recorded for ``conn``: reliability and durability as offered."""
+    profiles = list(getattr(conn.ext, "offered_qos_profiles", None) or [])
+    if not profiles or any((p.reliability, p.durability) != (profiles[0].reliability, profiles[0].durability)
+                           for p in profiles):
+        return RELIABLE_QOS
+    p = profiles[0]
+    best_effort = p.reliability == QosReliability.BEST_EFFORT
+    latched = p.durability == QosDurability.TRANSIENT_LOCAL
+    return QoSProfile(
+        history=QoSHistoryPolicy.KEEP_LAST, depth=p.depth if p.depth > 0 else REPLAY_DEPTH,
+        reliability=QoSReliabilityPolicy.BEST_EFFORT if best_effort else QoSReliabilityPolicy.RELIABLE,
+        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if latched else QoSDurabilityPolicy.VOLATILE,
+    )
 
 
 def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
@@ -91,11 +129,31 @@ def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     node.get_logger().info(f"replay done: {node.count} messages")
 
 
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(replay's own arguments, the program name and its ``--ros-args ... [--]`` blocks).
+
+    Split here rather than by rcl: rcl reads a bare ``FROM:=TO`` as the deprecated remap
+    syntax (one warning per parse, and a remap of the node itself), but ``--remap FROM:=TO``
+    is replay's own option, so only the ``--ros-args`` blocks ever reach rcl.
+    """
+    own: list[str] = []
+    ros, inside = argv[:1], False
+    for a in argv[1:]:
+        if a == "--ros-args":
+            inside = True
+        elif a == "--" and inside:
+            inside = False
+            continue
+        (ros if inside else own).append(a)
+    return own, ros
+
+
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
-    opts = _parse(remove_ros_args(argv)[1:])
+    own, ros = split_ros_args(argv)
+    opts = _parse(own)
     return run("replay", lambda: ReplayNode(opts), loop=_loop, on_exit=lambda n: n.reader.close()
-               if isinstance(n, ReplayNode) else None, args=argv)
+               if isinstance(n, ReplayNode) else None, args=ros)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,13 @@ then the data, every primitive aligned to its size relative to the start of the 
 uint32 length (with the NUL) and the characters; the next double starts at the next
 multiple of 8. A batch the fast path cannot read (big endian, inconsistent lengths)
 returns None and the caller deserializes it generically.
+
+Sanity: every message of a known type has an exact size given its strings (TAIL: the
+bytes after the pose or twist block; up to END_PAD bytes of end padding allowed), and a
+pose's quaternion is either unset (zero) or of unit norm. A message that fails either is
+flagged in ``Batch.bad``: an /odom labelled Odometry that carries PoseStamped bytes reads
+as plausible numbers (the padding after the frame id looks like an empty child frame), so
+only its size gives it away.
 """
 
 from __future__ import annotations
@@ -34,6 +41,17 @@ TWIST_TYPES = {
     "geometry_msgs/msg/TwistStamped": "twist_stamped",
 }
 OBSTACLE_TYPES = {"geometry_msgs/msg/PoseArray": "pose_array"}
+COVARIANCE = 36 * 8  # bytes of a 6x6 float64 covariance
+#: bytes after the pose (poses) or the twist (twists) up to the end of the message
+TAIL = {
+    "geometry_msgs/msg/PoseStamped": 0,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": COVARIANCE,
+    "nav_msgs/msg/Odometry": COVARIANCE + 48 + COVARIANCE,  # pose covariance, twist, twist covariance
+    "geometry_msgs/msg/Twist": 0,
+    "geometry_msgs/msg/TwistStamped": 0,
+}
+END_PAD = 3  # a serializer may pad the data to a multiple of 4 bytes
+QUAT_TOL = 0.01  # |norm - 1| beyond this (and not an unset zero quaternion) is not an orientation
 
 Array = NDArray[np.float64]
 
@@ -47,6 +65,7 @@ class Batch:
     frame_idx: NDArray[np.int32]  # ... and the index into ``frame`` per message
     values: Array  # (n, 3) x, y, yaw for poses; (n, 2) v, w for twists
     child: str | None = None  # Odometry child_frame_id (of the first message)
+    bad: NDArray[np.bool_] | None = None  # messages that do not fit their type (see module docstring)
 
 
 def _align(off: int, n: int) -> int:
@@ -74,22 +93,36 @@ def _text(raw: NDArray[np.uint8]) -> str:
     return bytes(raw).rstrip(b"\0").decode("utf-8", "replace")
 
 
-def _pose_values(mat: NDArray[np.uint8], off: int) -> Array:
+def _pose_values(mat: NDArray[np.uint8], off: int) -> tuple[Array, NDArray[np.bool_]]:
+    """(x, y, yaw) rows and which rows have an impossible quaternion."""
     p = _f8(mat, off, 7)
-    return np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
+    with np.errstate(all="ignore"):
+        norm = np.sqrt(np.sum(p[:, 3:7] ** 2, axis=1))
+        bad = ~np.isfinite(norm) | ((norm != 0.0) & (np.abs(norm - 1.0) > QUAT_TOL))
+    return np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])]), bad
 
 
-Decoded = tuple[NDArray[np.int64] | None, list[tuple[str, NDArray[np.intp]]], Array, str | None]
+def _misfit(length: int, need: int | None) -> bool:
+    """True if a message of ``length`` bytes cannot hold exactly ``need`` data bytes."""
+    return need is not None and not (need <= length - ENCAPSULATION <= need + END_PAD)
 
 
-def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
-    """Decode rows of equal length; returns (stamps, [(frame, rows)], values, child) or None."""
+Decoded = tuple[NDArray[np.int64] | None, list[tuple[str, NDArray[np.intp]]], Array, str | None, NDArray[np.bool_]]
+
+
+def _decode_matrix(kind: str, mat: NDArray[np.uint8], tail: int | None = None) -> Decoded | None:
+    """Decode rows of equal length; returns (stamps, [(frame, rows)], values, child, bad) or None.
+
+    ``tail``: the bytes after the pose/twist block for the declared type (None: unchecked).
+    """
     n, length = mat.shape
+    bad = np.zeros(n, bool)
     if kind == "twist":
         if length < ENCAPSULATION + 48:
             return None
         tw = _f8(mat, 0, 6)
-        return None, [("", np.arange(n))], np.column_stack([tw[:, 0], tw[:, 5]]), None
+        bad[:] = _misfit(length, None if tail is None else 48 + tail)
+        return None, [("", np.arange(n))], np.column_stack([tw[:, 0], tw[:, 5]]), None, bad
     if length < ENCAPSULATION + 12:
         return None
     stamps = np.ascontiguousarray(mat[:, 4:8]).view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + _u4(mat, 4)
@@ -117,13 +150,15 @@ def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
             off = _align(end, 8)
             if off + 56 > length - ENCAPSULATION:
                 return None
-            values[rows] = _pose_values(sub, off)
+            values[rows], qbad = _pose_values(sub, off)
+            bad[rows] = qbad | _misfit(length, None if tail is None else off + 56 + tail)
         elif kind == "twist_stamped":
             off = _align(end, 8)
             if off + 48 > length - ENCAPSULATION:
                 return None
             tw = _f8(sub, off, 6)
             values[rows] = np.column_stack([tw[:, 0], tw[:, 5]])
+            bad[rows] = _misfit(length, None if tail is None else off + 48 + tail)
         elif kind == "odometry":
             c = _align(end, 4)
             clen = _u4(sub, c)
@@ -134,15 +169,20 @@ def _decode_matrix(kind: str, mat: NDArray[np.uint8]) -> Decoded | None:
                     a = ENCAPSULATION + c + 4
                     child = _text(sub[crow[0], a: a + int(cl)])
                 if off + 56 > length - ENCAPSULATION:
-                    return None
-                values[rows[crow]] = _pose_values(sub[crow], off)
+                    bad[rows[crow]] = True  # a child frame longer than the message: not Odometry
+                    values[rows[crow]] = np.nan
+                    continue
+                values[rows[crow]], qbad = _pose_values(sub[crow], off)
+                bad[rows[crow]] = qbad | _misfit(length, None if tail is None else off + 56 + tail)
         else:
             return None
-    return stamps, frames, values, child
+    return stamps, frames, values, child, bad
 
 
-def decode(kind: str, raws: list[bytes]) -> Batch | None:
-    """Decode a batch of raw CDR messages of one kind, or None if the fast path cannot."""
+def decode(kind: str, raws: list[bytes], msgtype: str | None = None) -> Batch | None:
+    """Decode a batch of raw CDR messages of one kind, or None if the fast path cannot.
+
+    With ``msgtype`` each message's size is checked against the type (``Batch.bad``)."""
     n = len(raws)
     if n == 0:
         return None
@@ -162,17 +202,20 @@ def decode(kind: str, raws: list[bytes]) -> Batch | None:
     frame_idx = np.zeros(n, np.int32)
     frame_names: dict[str, int] = {}
     child: str | None = None
+    bad = np.zeros(n, bool)
+    tail = TAIL.get(msgtype) if msgtype else None
     for idx, mat in groups:
         if np.any(mat[:, 1] != CDR_LE) or np.any(mat[:, 0] != 0):
             return None
-        out = _decode_matrix(kind, mat)
+        out = _decode_matrix(kind, mat, tail)
         if out is None:
             return None
-        st, frames, vals, ch = out
+        st, frames, vals, ch, b = out
+        bad[idx] = b
         child = child or ch
         if stamp_ns is not None and st is not None:
             stamp_ns[idx] = st
         values[idx] = vals
         for name, rows in frames:
             frame_idx[idx[rows]] = frame_names.setdefault(name, len(frame_names))
-    return Batch(stamp_ns, list(frame_names), frame_idx, values, child)
+    return Batch(stamp_ns, list(frame_names), frame_idx, values, child, bad)

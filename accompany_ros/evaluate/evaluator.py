@@ -32,7 +32,7 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate.errors import EvalError
 from accompany_ros.evaluate.heading import walking_direction
 from accompany_ros.evaluate.reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
-from accompany_ros.evaluate.source import Source
+from accompany_ros.evaluate.source import READ_ERRORS, Source, _why
 
 Array = NDArray[np.float64]
 
@@ -97,6 +97,10 @@ def evaluate_bag(path: Path, opts: EvalOptions) -> BagResult:
             _evaluate_into(res, path, opts)
     except EvalError as err:
         res.problems.append(str(err))
+        res.metrics = None
+    except READ_ERRORS as err:  # a file that vanished or breaks the reader: this bag only
+        where = getattr(err, "filename", None)
+        res.problems.append(f"cannot read the bag: {f'{where}: ' if where else ''}{_why(err)}")
         res.metrics = None
     return res
 
@@ -218,6 +222,12 @@ def _gap_notes(c: _Clean, topic: str, notes: list[str]) -> None:
 def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     st = data.streams
     for role, s in st.items():
+        if s.bad:
+            what = (f"{role} {s.topic}: {s.bad} of {s.bad + len(s)} messages do not decode as {s.msgtype} "
+                    "(wrong size or impossible fields: a mislabelled type or a corrupt payload)")
+            if len(s) == 0:
+                raise EvalError(what)
+            res.problems.append(what + "; dropped them")
         if len(s) == 0:
             raise EvalError(f"no {role} data readable on {s.topic}")
         if s.generic and s.generic < len(s):
@@ -319,6 +329,8 @@ def _place_person(person: _Clean, robot: _Clean, ps: Stream, rs: Stream, opts: E
 
 def _obstacles(obs: ObstacleStream | None, robot: _Clean, t0: int, opts: EvalOptions, res: BagResult) -> Array:
     parts = [np.asarray(opts.obstacles, float).reshape(-1, 3)]
+    if obs is not None and obs.bad:
+        res.problems.append(f"obstacles {obs.topic}: {obs.bad} messages do not decode as PoseArray; dropped them")
     if obs is not None and obs.centres:
         pts = []
         for k, xy in enumerate(obs.centres):

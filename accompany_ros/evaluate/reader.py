@@ -49,6 +49,7 @@ class Stream:
     values: Array  # (n, 3) x, y, yaw or (n, 2) v, w
     child: str | None = None
     generic: int = 0  # messages that needed generic deserialization
+    bad: int = 0  # messages dropped because they do not decode as ``msgtype``
 
     def __len__(self) -> int:
         return len(self.log_ns)
@@ -63,10 +64,11 @@ class ObstacleStream:
     log_ns: list[int]
     frames: list[str]
     centres: list[Array]
+    bad: int = 0  # messages that did not decode as PoseArray
 
 
 class _Buffer:
-    __slots__ = ("topic", "msgtype", "kind", "raws", "times", "batches", "generic", "deser", "cdr")
+    __slots__ = ("topic", "msgtype", "kind", "raws", "times", "batches", "generic", "bad", "deser", "cdr")
 
     def __init__(self, topic: str, msgtype: str, kind: str, deser: Callable[[bytes, str], Any], use_cdr: bool) -> None:
         self.topic, self.msgtype, self.kind = topic, msgtype, kind
@@ -74,17 +76,25 @@ class _Buffer:
         self.times: list[int] = []
         self.batches: list[tuple[NDArray[np.int64], cdr.Batch]] = []
         self.generic = 0
+        self.bad = 0
         self.deser = deser
         self.cdr = use_cdr
 
     def flush(self) -> None:
         if not self.raws:
             return
-        batch = cdr.decode(self.kind, self.raws) if self.cdr else None
+        batch = cdr.decode(self.kind, self.raws, self.msgtype) if self.cdr else None
         if batch is None:
             batch = self._generic()
             self.generic += len(self.raws)
-        self.batches.append((np.asarray(self.times, np.int64), batch))
+        times = np.asarray(self.times, np.int64)
+        if batch.bad is not None and np.any(batch.bad):
+            keep = ~batch.bad
+            self.bad += int(np.sum(batch.bad))
+            times = times[keep]
+            batch = cdr.Batch(None if batch.stamp_ns is None else batch.stamp_ns[keep], batch.frame,
+                              batch.frame_idx[keep], batch.values[keep], batch.child)
+        self.batches.append((times, batch))
         self.raws, self.times = [], []
 
     def _generic(self) -> cdr.Batch:
@@ -95,8 +105,13 @@ class _Buffer:
         names: dict[str, int] = {}
         idx = np.zeros(n, np.int32)
         child: str | None = None
+        bad = np.zeros(n, bool)
         for i, raw in enumerate(self.raws):
-            msg = self.deser(raw, self.msgtype)
+            try:
+                msg = self.deser(raw, self.msgtype)
+            except READ_ERRORS:  # a payload that is not CDR of its type: one bad message
+                bad[i] = True
+                continue
             header = getattr(msg, "header", None)
             if header is not None:
                 stamps[i] = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
@@ -111,7 +126,7 @@ class _Buffer:
                 values[i] = (pose.position.x, pose.position.y, yaw)
                 child = child or getattr(msg, "child_frame_id", None)
         stamped = self.kind not in ("twist",)
-        return cdr.Batch(stamps if stamped else None, list(names) or [""], idx, values, child)
+        return cdr.Batch(stamps if stamped else None, list(names) or [""], idx, values, child, bad)
 
     def stream(self) -> Stream:
         self.flush()
@@ -134,6 +149,7 @@ class _Buffer:
             values=np.concatenate([b.values for b in bs]) if bs else np.zeros((0, width)),
             child=next((b.child for b in bs if b.child), None),
             generic=self.generic,
+            bad=self.bad,
         )
 
 
@@ -181,7 +197,10 @@ def read_streams(src: Source, roles: dict[str, str]) -> BagStreams:
             if b is None:  # first message of this connection
                 if conn.topic == obstacle_topic:
                     assert obs is not None
-                    _add_obstacles(obs, deser(raw, conn.msgtype), t)
+                    try:
+                        _add_obstacles(obs, deser(raw, conn.msgtype), t)
+                    except READ_ERRORS:
+                        obs.bad += 1
                     continue
                 b = bufs[conn.id] = by_topic[conn.topic]
             b.raws.append(raw)
@@ -189,6 +208,8 @@ def read_streams(src: Source, roles: dict[str, str]) -> BagStreams:
             if len(b.raws) >= CHUNK:
                 b.flush()
             n += 1
+        for b in by_topic.values():
+            b.flush()
     except READ_ERRORS as err:
         damage = f"reading stopped after {n} messages: {_why(err)}"
     if src.damage:

@@ -21,6 +21,7 @@ from typing import Any
 
 import zstandard
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -39,6 +40,25 @@ READ_ERRORS: tuple[type[BaseException], ...] = (
     EOFError, OSError, KeyError, ValueError, AssertionError, IndexError, TypeError, OverflowError, MemoryError,
     struct.error,
 )
+
+
+#: MCAP record opcodes: the spec's, and 0x80-0xff reserved for private records
+MCAP_OPCODES = frozenset(int(o) for o in Opcode) | frozenset(range(0x80, 0x100))
+
+
+class _StrictStreamReader(StreamReader):
+    """The mcap stream reader, but an invalid opcode ends the file instead of being skipped.
+
+    The stock reader skips records it does not know; a zero-filled tail (a recorder
+    SIGKILLed after the file was preallocated, a disk that lost its last writes) then reads
+    as millions of empty records of opcode 0, so 200 MB of zeros took minutes. Opcode 0 is
+    not an MCAP record: stopping there keeps the time proportional to the readable part.
+    """
+
+    def _read_record(self, opcode: int, length: int) -> Any:
+        if opcode not in MCAP_OPCODES:
+            raise McapError(f"invalid record opcode 0x{opcode:02x} (garbage or a zero-filled tail)")
+        return super()._read_record(opcode, length)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,7 +228,9 @@ class Source:
         counts: dict[str, int] = {}
         good = 0
         with path.open("rb") as f:
-            records = StreamReader(f, skip_magic=False, validate_crcs=True).records
+            # a record longer than the file is damage, not a reason to allocate its length
+            records = _StrictStreamReader(f, skip_magic=False, validate_crcs=True,
+                                          record_size_limit=max(size, 1)).records
             while True:
                 try:
                     rec = next(records)
@@ -272,5 +294,7 @@ def _is_mcap(path: Path) -> bool:
 def _why(err: BaseException) -> str:
     if isinstance(err, EndOfFile):
         return "the file ends inside a record"
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
     text = " ".join(str(a) for a in err.args) if err.args else type(err).__name__
     return text.strip().rstrip(".") or type(err).__name__

@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, soak, tables
+    from accompany_ros.bench import demo, faults, soak, sweep, tables
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
 
     tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
+    sweep.add_sweep_arguments(sub.add_parser(
+        "sweep", help="controller parameters x scenarios x seeds in-process: metrics, Parquet, trade-off plot"))
     ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
     eval_cli.add_eval_arguments(ev)
     ev.set_defaults(func=eval_cli.run_eval)

@@ -15,6 +15,7 @@ from typing import Any
 
 from accompany_ros.evaluate.errors import EvalArgumentError, EvalError
 from accompany_ros.evaluate.evaluator import DEFAULT_OBSTACLE_TOPIC, EvalOptions, aggregate, evaluate_many
+from accompany_ros.evaluate.parallel import SchedulerError
 from accompany_ros.evaluate.source import expand
 
 PROG = "accompany eval"
@@ -40,6 +41,13 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     out.add_argument("--csv", type=Path, metavar="FILE", help="also write one CSV row per bag")
     out.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures per bag into DIR")
     out.add_argument("--report", type=Path, metavar="FILE", help="write a self-contained HTML report")
+    run = parser.add_argument_group("parallel")
+    run.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                     help="evaluate N bags at once in local processes (default %(default)s)")
+    run.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                     help="evaluate on an existing Dask cluster, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS "
+                          "if set); each worker opens the bag paths itself, so they must be visible to it")
+    run.add_argument("--progress", action="store_true", help="show a progress bar")
     top = parser.add_argument_group("topics and frames")
     top.add_argument("--person-topic", default=d.person_topic,
                      help="person pose: PoseStamped, PoseWithCovarianceStamped or Odometry (default %(default)s)")
@@ -89,7 +97,7 @@ def _one_line(prog: str, fn: Callable[[], int]) -> int:
     """Run ``fn``; a bad argument is one line and exit 2, bad data one line and exit 1."""
     try:
         return fn()
-    except EvalArgumentError as err:
+    except (EvalArgumentError, SchedulerError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 2
     except EvalError as err:
@@ -106,11 +114,17 @@ def run_eval(args: argparse.Namespace) -> int:
 
 
 def _run_eval(args: argparse.Namespace) -> int:
-    from accompany_ros.evaluate import output
+    from accompany_ros.evaluate import output, parallel
 
     opts = options_from_args(args)
+    if args.jobs < 1:
+        raise EvalArgumentError(f"--jobs must be at least 1, got {args.jobs}")
     paths = expand(list(args.paths))
-    results = evaluate_many(paths, opts)
+    scheduler = parallel.scheduler_address(args.scheduler)
+    if scheduler:  # workers see the same paths only if they are absolute
+        paths = [p.resolve() for p in paths]
+    results = evaluate_many(paths, opts, jobs=args.jobs, scheduler=scheduler,
+                            keep_series=bool(args.plots or args.report), progress=args.progress)
     agg = aggregate(results)
     if args.json:
         print(output.to_json(results, agg))

@@ -394,8 +394,27 @@ def aggregate(results: list[BagResult]) -> dict[str, Any]:
     }
 
 
-def evaluate_many(paths: list[Path], opts: EvalOptions) -> list[BagResult]:
-    return [evaluate_bag(p, opts) for p in paths]
+def _evaluate_job(job: tuple[Path, EvalOptions, bool]) -> BagResult:
+    path, opts, keep_series = job
+    res = evaluate_bag(path, opts)
+    if not keep_series:
+        res.series = None  # the aligned arrays are only for plots: keep results small on the wire
+    return res
+
+
+def evaluate_many(paths: list[Path], opts: EvalOptions, jobs: int = 1, scheduler: str | None = None,
+                  keep_series: bool = True, progress: bool = False) -> list[BagResult]:
+    """Evaluate each bag on its own (``jobs`` processes, or the workers of a Dask
+    ``scheduler``, which open the paths themselves); results in the order of ``paths``."""
+    from accompany_ros.evaluate import parallel
+
+    work = [(p, opts, keep_series) for p in paths]
+    keys = [f"accompany-eval-{i}-{p}" for i, p in enumerate(paths)] if scheduler else None
+    out: list[BagResult | None] = [None] * len(paths)
+    for i, res in parallel.imap_unordered(_evaluate_job, work, workers=jobs, scheduler=scheduler, keys=keys,
+                                          progress=progress, desc="eval"):
+        out[i] = res
+    return [r for r in out if r is not None]
 
 
 LIMITS = LimitParams()  # the plots draw the shipped command limits

@@ -108,7 +108,7 @@ def _dask(fn: Callable[[J], R], jobs: Sequence[J], address: str, keys: Sequence[
             key = None if keys is None else keys[i]
             futures.append(client.submit(fn, j, key=key, pure=False))
         index = {f.key: i for i, f in enumerate(futures)}
-        for f in as_completed(futures):
+        for f in as_completed(futures, loop=client.loop):
             yield index[f.key], f.result()
     finally:
         if futures:

@@ -136,3 +136,20 @@ def test_a_zero_filled_tail_ends_the_read_at_the_first_bad_record(tmp_path: Path
     # once for the reading pass, plus one refused record each; never one per 9 bytes of
     # zeros (23 million)
     assert calls["n"] <= 2 * (records + 1)
+
+
+def test_parallel_jobs_give_the_serial_result(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fleet = tmp_path / "fleet"
+    fleet.mkdir()
+    for i in range(3):
+        write_bag(fleet / f"run{i}", _topics(10.0 + 5.0 * i))
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not a bag" * 10)
+    rc1, serial, err1 = _cli(capsys, str(fleet), str(broken), "--json")
+    rc2, pooled, err2 = _cli(capsys, str(fleet), str(broken), "--json", "--jobs", "2")
+    assert rc1 == rc2 == 1 and err1 == err2 and "broken.mcap" in err1
+    assert json.loads(serial) == json.loads(pooled)  # same bags, same order, same aggregate
+    rc, _, err = _cli(capsys, str(fleet), "--jobs", "0")
+    assert rc == 2 and "--jobs" in err
+    rc, _, err = _cli(capsys, str(fleet), "--scheduler", "udp://nowhere")
+    assert rc == 2 and "not a Dask scheduler address" in err

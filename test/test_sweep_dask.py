@@ -1,6 +1,6 @@
-"""``accompany sweep --scheduler`` on a real local Dask cluster: a scheduler and two
-workers started as processes on loopback. The same rows as the local pool; a worker
-killed mid-sweep loses no point and duplicates none."""
+"""``accompany sweep --scheduler`` (and ``accompany eval --scheduler``) on a real local
+Dask cluster: a scheduler and two workers started as processes on loopback. The same rows
+as the local pool; a worker killed mid-sweep loses no point and duplicates none."""
 
 from __future__ import annotations
 
@@ -84,6 +84,19 @@ def test_sweep_on_dask_matches_the_local_pool_and_survives_a_killed_worker(
     assert local.returncode == 0, local.stderr.decode()
     local_rows = json.loads(local.stdout)["rows"]
     assert len(local_rows) == 12
+
+    # the bag evaluator on the same cluster: the workers open the (absolute) paths themselves
+    from accompany_ros.evaluate.synth import long_run, our_topics, write_bag
+
+    fleet = tmp_path / "fleet"
+    fleet.mkdir()
+    for i in range(3):
+        tc, robot, person, cmd, tp, tr = long_run(8.0 + 4.0 * i)
+        write_bag(fleet / f"run{i}", our_topics(tc, robot, person, cmd, person_t=tp, robot_t=tr))
+    evals = [subprocess.run([str(BIN / "accompany"), "eval", str(fleet), "--json", *extra], capture_output=True,
+                            timeout=300) for extra in ([], ["--scheduler", address])]
+    assert [e.returncode for e in evals] == [0, 0], evals[1].stderr.decode()
+    assert json.loads(evals[0].stdout) == json.loads(evals[1].stdout)
 
     out = tmp_path / "out"
     proc = subprocess.Popen([str(BIN / "accompany"), "sweep", str(spec), "--json", "--out", str(out),

@@ -91,15 +91,18 @@ class Spec:
 # -- the spec --------------------------------------------------------------------------------
 
 
-def _controller_defaults() -> dict[str, Any]:
-    """The shipped controller.yaml as dotted names the controller dataclass knows."""
+@functools.cache
+def _controller_defaults() -> tuple[tuple[str, Any], ...]:
+    """The shipped controller.yaml as dotted names the controller dataclass knows (read
+    once per process: a sweep builds one config per point)."""
     known = {s.name for s in specs(ControllerConfig)}
-    return {k: v for k, v in read_ros_params(config_dir() / "controller.yaml", "controller").items() if k in known}
+    flat = read_ros_params(config_dir() / "controller.yaml", "controller")
+    return tuple((k, v) for k, v in flat.items() if k in known)
 
 
 def controller_config(params: Mapping[str, Any]) -> ControllerConfig:
     """The shipped defaults with ``params`` (dotted names) on top; ParameterError if invalid."""
-    return build(ControllerConfig, {**_controller_defaults(), **params})
+    return build(ControllerConfig, {**dict(_controller_defaults()), **params})
 
 
 def _axis(name: str, value: Any, sampled: bool) -> Any:

@@ -43,11 +43,18 @@ MANY_OBSTACLES = 200  # more distinct centres than this: they probably move
 GAP_NOTE = 0.5  # s, a longer gap between samples is mentioned
 
 
+#: the topics of our graph by role, as a bag records them (absolute: relative node topics
+#: under a namespace are recorded as /ns/odom etc., chosen with --robot-topic & co.). The one
+#: place to change when the nodes' topic names change.
+DEFAULT_TOPICS = {"person": "/human/pose", "robot": "/odom", "cmd": "/cmd_vel", "obstacles": "/obstacles"}
+DEFAULT_OBSTACLE_TOPIC = DEFAULT_TOPICS["obstacles"]
+
+
 @dataclasses.dataclass(frozen=True)
 class EvalOptions:
-    person_topic: str = "/human/pose"
-    robot_topic: str = "/odom"
-    cmd_topic: str = "/cmd_vel"
+    person_topic: str = DEFAULT_TOPICS["person"]
+    robot_topic: str = DEFAULT_TOPICS["robot"]
+    cmd_topic: str = DEFAULT_TOPICS["cmd"]
     obstacle_topic: str | None = None  # None: /obstacles if the bag has it
     side: str = "auto"  # left | right | auto
     rho_d: float = ControllerConfig.rho_d
@@ -59,9 +66,6 @@ class EvalOptions:
     commands_only: bool = False
     start_at_rest: bool = False  # the command before the first sample was (0, 0)
     time: str = "auto"  # auto | header | log
-
-
-DEFAULT_OBSTACLE_TOPIC = "/obstacles"
 
 
 NO_POSES = np.zeros((0, 3))  # robot and person of a command stream evaluated alone

@@ -32,9 +32,22 @@ class SchedulerError(AccompanyError):
     """The Dask scheduler cannot be reached (or distributed is not installed)."""
 
 
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
 def scheduler_address(arg: str | None) -> str | None:
-    """``--scheduler`` or else the ``DASK_SCHEDULER_ADDRESS`` environment variable."""
-    return arg or os.environ.get(SCHEDULER_ENV) or None
+    """``--scheduler`` or else the ``DASK_SCHEDULER_ADDRESS`` environment variable;
+    ``host:port`` means ``tcp://host:port``. A malformed address is refused here: a Client
+    that failed on one hangs the exit for its own close timeout."""
+    address = arg or os.environ.get(SCHEDULER_ENV) or None
+    if address is None:
+        return None
+    if "://" not in address:
+        address = "tcp://" + address
+    scheme, _, rest = address.partition("://")
+    if scheme not in SCHEMES or not rest or "/" in rest:
+        raise SchedulerError(f"not a Dask scheduler address: {address!r} (expected tcp://HOST:PORT)")
+    return address
 
 
 def default_workers() -> int:

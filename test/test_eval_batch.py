@@ -14,6 +14,7 @@ import pytest
 
 from accompany_ros.evaluate import EvalOptions, evaluate_bag
 from accompany_ros.evaluate import source as source_mod
+from accompany_ros.evaluate.bench import killed_copy
 from accompany_ros.evaluate.cli import add_eval_arguments, run_eval
 from accompany_ros.evaluate.synth import (
     T0_NS,
@@ -97,29 +98,13 @@ def test_an_impossible_quaternion_is_a_bad_message(tmp_path: Path) -> None:
     assert any("person /human/pose: 1 of" in p for p in res.problems), res.problems
 
 
-def _data_end(data: bytes) -> tuple[int, int]:
-    """(offset of the DataEnd record, top-level records before it): where a recorder
-    killed before its summary stops."""
-    pos, n = 8, 0
-    while data[pos] != 0x0F:
-        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
-        n += 1
-    return pos, n
-
-
 def test_a_zero_filled_tail_ends_the_read_at_the_first_bad_record(tmp_path: Path,
                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    bag = write_bag(tmp_path / "killed", _topics(30.0))
-    (bag / "metadata.yaml").unlink()  # SIGKILLed: no metadata, no summary
-    mcap = next(bag.glob("*.mcap"))
-    data = mcap.read_bytes()
-    cut, records = _data_end(data)
-    tail = 200 * 2**20
-    with mcap.open("r+b") as f:  # sparse: 200 MB of zeros without writing them
-        f.truncate(cut)
-        f.truncate(cut + tail)
     complete = write_bag(tmp_path / "complete", _topics(30.0))
     whole = evaluate_bag(complete, EvalOptions())
+    # SIGKILLed: no metadata.yaml, no summary, then 200 MB of zeros (sparse, not written)
+    bag, records = killed_copy(complete, tmp_path / "killed", 200.0)
+    assert not (bag / "metadata.yaml").exists()
 
     calls = {"n": 0}
     original = source_mod._StrictStreamReader._read_record

@@ -6,6 +6,11 @@ Each measurement runs in a fresh subprocess so its peak resident memory (VmHWM) 
 its own: (a) rosbags iterating the raw messages, no deserialization; (b) rosbags with its
 generic deserialization of every message; (c) ``evaluate_bag`` end to end (reading, bulk
 decoding, alignment, metrics). The issue's target: (c) at least half as fast as (a).
+
+With ``--zero-tail MB`` also (d): ``evaluate_bag`` on a copy left as a SIGKILLed recorder
+with a preallocated file leaves it (no metadata.yaml, the MCAP cut before its summary,
+then MB of zeros, written sparse): the read must stop at the first zero record, in time
+proportional to the readable part (target: 200 MB of zeros in under 5 s).
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import resource
+import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -21,6 +28,9 @@ from pathlib import Path
 from typing import Any
 
 MODES = ("raw", "deserialize", "eval")
+ZERO_TAIL = "eval_zero_tail"
+MCAP_DATA_END = 0x0F  # opcode of the record that closes the data section
+MCAP_MAGIC_LEN = 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +68,29 @@ def write_long_bag(path: Path, duration: float) -> int:
     return sum(len(tp.log_ns) for tp in topics)
 
 
+def data_end(data: bytes) -> tuple[int, int]:
+    """(offset of the DataEnd record, top-level records before it) of an MCAP file."""
+    pos, n = MCAP_MAGIC_LEN, 0
+    while pos < len(data) and data[pos] != MCAP_DATA_END:
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+        n += 1
+    return pos, n
+
+
+def killed_copy(src: Path, dst: Path, tail_mb: float) -> tuple[Path, int]:
+    """Copy bag folder ``src`` to ``dst`` as a SIGKILLed recorder leaves it, followed by
+    ``tail_mb`` MB of zeros (sparse: not written); returns (dst, records before the tail)."""
+    dst.mkdir(parents=True)
+    mcap = next(src.glob("*.mcap"))
+    data = mcap.read_bytes()
+    cut, records = data_end(data)
+    out = dst / mcap.name
+    with out.open("wb") as f:
+        f.write(data[:cut])
+        f.truncate(cut + int(tail_mb * 2**20))
+    return dst, records
+
+
 def measure(mode: str, path: Path) -> dict[str, Any]:
     """One measurement in this process (called in a subprocess by :func:`run`)."""
     from rosbags.highlevel import AnyReader
@@ -66,7 +99,7 @@ def measure(mode: str, path: Path) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     n = 0
-    if mode == "eval":
+    if mode in ("eval", ZERO_TAIL):
         res = evaluate_bag(path, EvalOptions())
         if res.metrics is None:
             raise SystemExit(f"evaluation failed: {res.problems}")
@@ -96,16 +129,21 @@ def peak_rss_kb() -> float:
     return float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
-def run(duration: float, keep: Path | None = None) -> BenchResult:
+def run(duration: float, keep: Path | None = None, zero_tail_mb: float = 0.0) -> BenchResult:
     with tempfile.TemporaryDirectory() as tmp:
         path = (keep if keep is not None else Path(tmp)) / "bench_eval_bag"
         t0 = time.perf_counter()
         n = write_long_bag(path, duration)
         write_s = time.perf_counter() - t0
         size = sum(f.stat().st_size for f in path.iterdir())
+        jobs = [(mode, path) for mode in MODES]
+        if zero_tail_mb > 0.0:
+            killed = Path(tmp) / "bench_eval_killed"
+            shutil.rmtree(killed, ignore_errors=True)
+            jobs.append((ZERO_TAIL, killed_copy(path, killed, zero_tail_mb)[0]))
         measures = {}
-        for mode in MODES:
-            out = subprocess.run([sys.executable, "-m", "accompany_ros.evaluate.bench", mode, str(path)],
+        for mode, bag in jobs:
+            out = subprocess.run([sys.executable, "-m", "accompany_ros.evaluate.bench", mode, str(bag)],
                                  check=True, capture_output=True, text=True)
             d = json.loads(out.stdout)
             measures[mode] = Measure(d["mode"], d["messages"], d["seconds"], d["peak_rss_mb"])
@@ -117,9 +155,11 @@ def to_text(r: BenchResult) -> str:
              f"{'':34}{'msgs/s':>10}{'seconds':>9}{'peak RSS MB':>13}"]
     names = {"raw": "rosbags raw iteration", "deserialize": "rosbags + generic deserialization",
              "eval": "accompany eval (end to end)"}
-    for mode in MODES:
-        m = r.measures[mode]
-        lines.append(f"{names[mode]:34}{m.rate:>10.0f}{m.seconds:>9.2f}{m.peak_rss_mb:>13.0f}")
+    names[ZERO_TAIL] = "eval, killed + zero tail"
+    for mode in (*MODES, ZERO_TAIL):
+        m = r.measures.get(mode)
+        if m is not None:
+            lines.append(f"{names[mode]:34}{m.rate:>10.0f}{m.seconds:>9.2f}{m.peak_rss_mb:>13.0f}")
     lines.append(f"eval / raw speed ratio: {r.ratio:.2f} (target >= 0.50)")
     return "\n".join(lines)
 

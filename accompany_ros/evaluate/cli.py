@@ -157,6 +157,8 @@ def add_bench_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=3600.0,
                         help="length of the generated bag, s (default %(default)s: one hour)")
     parser.add_argument("--keep", type=Path, metavar="DIR", help="write the bag here and keep it")
+    parser.add_argument("--zero-tail", type=float, default=0.0, metavar="MB",
+                        help="also evaluate a killed copy followed by MB of zeros (e.g. 200)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
@@ -166,7 +168,10 @@ def run_bench_eval(args: argparse.Namespace) -> int:
     if not (args.duration > 1.0):
         print(f"accompany bench eval: --duration must exceed 1 s, got {args.duration}", file=sys.stderr)
         return 2
-    res = bench.run(args.duration, args.keep)
+    if not (0.0 <= args.zero_tail < 1e6):
+        print(f"accompany bench eval: --zero-tail must be 0 to 1e6 MB, got {args.zero_tail}", file=sys.stderr)
+        return 2
+    res = bench.run(args.duration, args.keep, args.zero_tail)
     print(bench.to_json(res) if args.json else bench.to_text(res))
     return 0
 

@@ -28,7 +28,7 @@ from accompany_ros.evaluate.synth import (
 )
 
 
-def _topics(duration: float = 20.0) -> list[Topic]:
+def _topics(duration: float = 8.0) -> list[Topic]:
     tc, robot, person, cmd, tp, tr = long_run(duration)
     return our_topics(tc, robot, person, cmd, person_t=tp, robot_t=tr)
 

@@ -136,3 +136,32 @@ def test_sweep_command_writes_parquet_and_the_plot(tmp_path: Path, capsys: pytes
 def test_pareto_front() -> None:
     xy = [(0.0, 3.0), (1.0, 1.0), (2.0, 2.0), (3.0, 0.5), (1.0, 1.5)]
     assert sw.pareto(xy) == [0, 1, 3]
+
+
+@pytest.mark.graph  # starts the command and its process pool
+def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": [0, 1, 2],
+                                 "duration": 10.0})  # 12 points
+    out = tmp_path / "out"
+    cmd = [str(Path(sys.executable).parent / "accompany"), "sweep", str(spec), "--out", str(out), "--workers", "2"]
+    # own process group: SIGINT to the group is what Ctrl-C on a terminal does
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    end = time.monotonic() + 120.0
+    while p.poll() is None and not list(out.glob("part-*.parquet")) and time.monotonic() < end:
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    text = err.decode()
+    assert p.returncode == 130 and "Traceback" not in text, text
+    kept = len(sw.read_rows(out))
+    assert 0 < kept < 12 and f"{kept} finished points are in" in text
+    again = subprocess.run(cmd, capture_output=True, timeout=300)
+    assert again.returncode == 0
+    assert f"12 points, {kept} already in {out}, ran {12 - kept}" in again.stderr.decode()
+    assert len(sw.read_rows(out)) == 12

@@ -483,7 +483,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     pts = points(spec)
     scheduler = parallel.scheduler_address(args.scheduler)
     workers = args.workers or parallel.default_workers()
-    res = sweep(pts, args.out, workers=workers, scheduler=scheduler, progress=not args.no_progress)
+    try:
+        res = sweep(pts, args.out, workers=workers, scheduler=scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        kept = f"{len(read_rows(args.out))} finished points are in {args.out}; the same command resumes" \
+            if args.out else "nothing kept (no --out)"
+        print(f"accompany sweep: interrupted; {kept}", file=sys.stderr)
+        return 130
     where = f" on {scheduler}" if scheduler else f" in {workers} local process(es)"
     print(f"accompany sweep: {len(pts)} points, {res.reused} already in {args.out}, ran {res.ran}{where}"
           if args.out else f"accompany sweep: {len(pts)} points, ran {res.ran}{where}", file=sys.stderr)

@@ -14,6 +14,7 @@ never a result; each job has a fixed key, so it runs (is reported) once.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -90,8 +91,14 @@ def _bar(total: int, desc: str) -> Any:
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, dynamic_ncols=True, disable=None)
 
 
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent (which keeps what finished and cancels the
+    rest) instead of each printing a KeyboardInterrupt traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _pool(fn: Callable[[J], R], jobs: Sequence[J], workers: int) -> Iterator[tuple[int, R]]:
-    ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)))
+    ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=_ignore_sigint)
     pending: dict[Future[R], int] = {}
     try:
         pending = {ex.submit(fn, j): i for i, j in enumerate(jobs)}

@@ -179,6 +179,29 @@ def _decode_matrix(kind: str, mat: NDArray[np.uint8], tail: int | None = None) -
     return stamps, frames, values, child, bad
 
 
+def _with_invalid(kind: str, raws: list[bytes], msgtype: str | None, invalid: NDArray[np.bool_]) -> Batch | None:
+    """The batch with the ``invalid`` rows flagged bad and the others decoded."""
+    n = len(raws)
+    keep = np.flatnonzero(~invalid)
+    sub = decode(kind, [raws[i] for i in keep], msgtype) if len(keep) else None
+    if len(keep) and sub is None:
+        return None  # the valid rows need the generic path; it finds the invalid ones itself
+    width = 2 if kind.startswith("twist") else 3
+    values = np.full((n, width), np.nan)
+    stamp_ns = None if kind == "twist" else np.zeros(n, np.int64)
+    frame_idx = np.zeros(n, np.int32)
+    bad = invalid.copy()
+    if sub is None:
+        return Batch(stamp_ns, [""], frame_idx, values, None, bad)
+    values[keep] = sub.values
+    frame_idx[keep] = sub.frame_idx
+    if stamp_ns is not None and sub.stamp_ns is not None:
+        stamp_ns[keep] = sub.stamp_ns
+    if sub.bad is not None:
+        bad[keep] |= sub.bad
+    return Batch(stamp_ns, sub.frame, frame_idx, values, sub.child, bad)
+
+
 def decode(kind: str, raws: list[bytes], msgtype: str | None = None) -> Batch | None:
     """Decode a batch of raw CDR messages of one kind, or None if the fast path cannot.
 
@@ -187,8 +210,12 @@ def decode(kind: str, raws: list[bytes], msgtype: str | None = None) -> Batch | 
     if n == 0:
         return None
     lens = np.fromiter(map(len, raws), dtype=np.int64, count=n)
-    if lens.min() < ENCAPSULATION:
-        return None
+    # no CDR encapsulation starts with a non-zero byte: such a payload (or one shorter than
+    # the header) is a bad message, the rest of the batch still takes the fast path
+    first = np.fromiter((r[0] if r else 0xFF for r in raws), dtype=np.uint8, count=n)
+    invalid = (lens < ENCAPSULATION) | (first != 0)
+    if np.any(invalid):
+        return _with_invalid(kind, raws, msgtype, invalid)
     groups: list[tuple[NDArray[np.intp], NDArray[np.uint8]]] = []
     if np.all(lens == lens[0]):  # the usual case: one frame id, fixed-size message
         groups.append((np.arange(n), np.frombuffer(b"".join(raws), np.uint8).reshape(n, -1)))

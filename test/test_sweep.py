@@ -12,7 +12,7 @@ import yaml
 
 from accompany_ros import cli
 from accompany_ros.bench import sweep as sw
-from accompany_ros.bench.tables import default_config, random_placements
+from accompany_ros.bench.tables import _trial, default_config, random_placements
 
 SMALL = {"scenarios": ["straight_left"], "params": {"admittance.k_xy": [0.5, 1.0]}, "seeds": [0, 1],
          "sensor": "vicon", "duration": 2.0}
@@ -80,7 +80,9 @@ def test_table4_points_use_table4s_placements() -> None:
     x, y = random_placements(default_config(), 4, sw.TABLE4_SEED)[3]
     assert sc.obstacles.shape == (1, 3) and np.allclose(sc.obstacles[0, :2], (x, y))
     row = sw.run_point({"id": "t", "params": {}, "scenario": "table4:3", "seed": 0, "sensor": None, "duration": None})
-    assert isinstance(row["failed"], bool) and row["min_obstacle_clearance"] is not None
+    verdict = _trial((default_config(), (x, y), True))  # Table 4's own trial of that placement
+    assert row["failed"] == verdict.failed and row["returned"] == verdict.returned
+    assert row["min_obstacle_clearance"] == pytest.approx(verdict.min_clearance, abs=1e-12)
 
 
 def test_interrupted_sweep_resumes_with_only_the_missing_points(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -455,8 +455,19 @@ def plot(groups: list[dict[str, Any]], path: Path) -> Path:
 # -- command line ----------------------------------------------------------------------------------
 
 
+SPEC_HELP = """spec example:
+  scenarios: [figure8, straight_left]     # shipped names, scenario files, or table4:K
+  params: {admittance.k_xy: [0.5, 1.0]}   # dotted names as in config/controller.yaml; list = grid axis
+  seeds: [0, 1, 2]
+optional: samples: N (random draw; ranges as {uniform: [lo, hi]} or {loguniform: [lo, hi]}),
+  sample_seed, sensor: truth|amfitrack|vicon or {source: vicon, dropout: 0.1}, duration: S (cap)"""
+
+
 def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("spec", type=Path, help="sweep spec YAML (scenarios, params, seeds; see the module docstring)")
+    p.description = "Controller parameters x scenarios x seeds, each point an in-process run."
+    p.epilog = SPEC_HELP
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.add_argument("spec", type=Path, help="sweep spec YAML (see below)")
     p.add_argument("--json", action="store_true", help='print {"points": N, "rows": [...]}')
     p.add_argument("--out", type=Path, metavar="DIR", help="Parquet rows and the trade-off plot; resumable")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,

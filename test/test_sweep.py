@@ -13,6 +13,7 @@ import yaml
 from accompany_ros import cli
 from accompany_ros.bench import sweep as sw
 from accompany_ros.bench.tables import _trial, default_config, random_placements
+from accompany_ros.core.errors import AccompanyError
 
 SMALL = {"scenarios": ["straight_left"], "params": {"admittance.k_xy": [0.5, 1.0]}, "seeds": [0, 1],
          "sensor": "vicon", "duration": 2.0}
@@ -167,3 +168,19 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     assert again.returncode == 0
     assert f"12 points, {kept} already in {out}, ran {12 - kept}" in again.stderr.decode()
     assert len(sw.read_rows(out)) == 12
+
+
+def test_scenario_files_are_taken_from_the_spec_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from accompany_ros.core.params import config_dir
+
+    (tmp_path / "walks").mkdir()
+    mine = tmp_path / "walks" / "mine.yaml"
+    mine.write_text((config_dir() / "scenarios" / "straight_left.yaml").read_text())
+    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["walks/mine.yaml"], "seeds": [0]})
+    monkeypatch.chdir(tmp_path.parent)  # not the spec's folder
+    pts = sw.points(sw.load_spec(spec))
+    assert {p["scenario"] for p in pts} == {str(mine.resolve())}  # absolute: a worker opens it itself
+    assert sw.run_point(pts[0])["scenario"] == str(mine.resolve())
+    missing = _spec_file(tmp_path, {**SMALL, "scenarios": ["walks/none.yaml"]})
+    with pytest.raises(AccompanyError, match="none.yaml"):
+        sw.load_spec(missing)

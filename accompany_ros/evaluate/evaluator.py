@@ -32,7 +32,7 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate.errors import EvalError
 from accompany_ros.evaluate.heading import walking_direction
 from accompany_ros.evaluate.reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
-from accompany_ros.evaluate.source import Source
+from accompany_ros.evaluate.source import READ_ERRORS, Source, _why
 
 Array = NDArray[np.float64]
 
@@ -43,11 +43,18 @@ MANY_OBSTACLES = 200  # more distinct centres than this: they probably move
 GAP_NOTE = 0.5  # s, a longer gap between samples is mentioned
 
 
+#: the topics of our graph by role, as a bag records them (absolute: relative node topics
+#: under a namespace are recorded as /ns/odom etc., chosen with --robot-topic & co.). The one
+#: place to change when the nodes' topic names change.
+DEFAULT_TOPICS = {"person": "/human/pose", "robot": "/odom", "cmd": "/cmd_vel", "obstacles": "/obstacles"}
+DEFAULT_OBSTACLE_TOPIC = DEFAULT_TOPICS["obstacles"]
+
+
 @dataclasses.dataclass(frozen=True)
 class EvalOptions:
-    person_topic: str = "/human/pose"
-    robot_topic: str = "/odom"
-    cmd_topic: str = "/cmd_vel"
+    person_topic: str = DEFAULT_TOPICS["person"]
+    robot_topic: str = DEFAULT_TOPICS["robot"]
+    cmd_topic: str = DEFAULT_TOPICS["cmd"]
     obstacle_topic: str | None = None  # None: /obstacles if the bag has it
     side: str = "auto"  # left | right | auto
     rho_d: float = ControllerConfig.rho_d
@@ -59,9 +66,6 @@ class EvalOptions:
     commands_only: bool = False
     start_at_rest: bool = False  # the command before the first sample was (0, 0)
     time: str = "auto"  # auto | header | log
-
-
-DEFAULT_OBSTACLE_TOPIC = "/obstacles"
 
 
 NO_POSES = np.zeros((0, 3))  # robot and person of a command stream evaluated alone
@@ -97,6 +101,10 @@ def evaluate_bag(path: Path, opts: EvalOptions) -> BagResult:
             _evaluate_into(res, path, opts)
     except EvalError as err:
         res.problems.append(str(err))
+        res.metrics = None
+    except READ_ERRORS as err:  # a file that vanished or breaks the reader: this bag only
+        where = getattr(err, "filename", None)
+        res.problems.append(f"cannot read the bag: {f'{where}: ' if where else ''}{_why(err)}")
         res.metrics = None
     return res
 
@@ -218,6 +226,12 @@ def _gap_notes(c: _Clean, topic: str, notes: list[str]) -> None:
 def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     st = data.streams
     for role, s in st.items():
+        if s.bad:
+            what = (f"{role} {s.topic}: {s.bad} of {s.bad + len(s)} messages do not decode as {s.msgtype} "
+                    "(wrong size or impossible fields: a mislabelled type or a corrupt payload)")
+            if len(s) == 0:
+                raise EvalError(what)
+            res.problems.append(what + "; dropped them")
         if len(s) == 0:
             raise EvalError(f"no {role} data readable on {s.topic}")
         if s.generic and s.generic < len(s):
@@ -319,6 +333,8 @@ def _place_person(person: _Clean, robot: _Clean, ps: Stream, rs: Stream, opts: E
 
 def _obstacles(obs: ObstacleStream | None, robot: _Clean, t0: int, opts: EvalOptions, res: BagResult) -> Array:
     parts = [np.asarray(opts.obstacles, float).reshape(-1, 3)]
+    if obs is not None and obs.bad:
+        res.problems.append(f"obstacles {obs.topic}: {obs.bad} messages do not decode as PoseArray; dropped them")
     if obs is not None and obs.centres:
         pts = []
         for k, xy in enumerate(obs.centres):
@@ -382,8 +398,27 @@ def aggregate(results: list[BagResult]) -> dict[str, Any]:
     }
 
 
-def evaluate_many(paths: list[Path], opts: EvalOptions) -> list[BagResult]:
-    return [evaluate_bag(p, opts) for p in paths]
+def _evaluate_job(job: tuple[Path, EvalOptions, bool]) -> BagResult:
+    path, opts, keep_series = job
+    res = evaluate_bag(path, opts)
+    if not keep_series:
+        res.series = None  # the aligned arrays are only for plots: keep results small on the wire
+    return res
+
+
+def evaluate_many(paths: list[Path], opts: EvalOptions, jobs: int = 1, scheduler: str | None = None,
+                  keep_series: bool = True, progress: bool = False) -> list[BagResult]:
+    """Evaluate each bag on its own (``jobs`` processes, or the workers of a Dask
+    ``scheduler``, which open the paths themselves); results in the order of ``paths``."""
+    from accompany_ros.evaluate import parallel
+
+    work = [(p, opts, keep_series) for p in paths]
+    keys = [f"accompany-eval-{i}-{p}" for i, p in enumerate(paths)] if scheduler else None
+    out: list[BagResult | None] = [None] * len(paths)
+    for i, res in parallel.imap_unordered(_evaluate_job, work, workers=jobs, scheduler=scheduler, keys=keys,
+                                          progress=progress, desc="eval"):
+        out[i] = res
+    return [r for r in out if r is not None]
 
 
 LIMITS = LimitParams()  # the plots draw the shipped command limits

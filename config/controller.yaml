@@ -64,3 +64,4 @@ controller:
       decel: 1.5  # m/s^2, deceleration the stop is planned with (capped by limits.a_max)
       reaction_time: 0.15  # s, delay before braking takes effect (control period + base lag)
       person_motion: true  # count a person walking toward the robot against the stopping budget
+      resume_ramp: 2.0  # s, after a re-acquisition or re-enable the speed limits grow to full over this time (0 = off)

@@ -6,8 +6,13 @@ Inputs arrive as plain numbers with their stamps (s) and the clock reading ``now
   (non-finite, from the future, out of order, repeated, a jump) and kept in an
   :class:`OdomHistory` so that a robot-frame measurement is placed with the robot pose
   at its own stamp;
-* :meth:`Pipeline.on_person`: a person position, in the robot frame (AmfiTrack beacon)
-  or in odom (VICON); gated, placed, then tracked by the :class:`PersonEstimator`;
+* :meth:`Pipeline.on_person`: a person position, in the AmfiTrack receiver's frame on the
+  robot, in odom, or in the VICON world; moved into odom with the fixed
+  :class:`~accompany_ros.runtime.frames.Frames` (and the robot pose at its stamp), gated,
+  then tracked by the :class:`PersonEstimator`;
+* :meth:`Pipeline.on_robot_pose`: with ``external_pose``, the robot pose from motion
+  capture (VICON world frame) replaces the odometry pose, which drifts; odometry then
+  only gives the velocity;
 * :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius).
 
 :meth:`Pipeline.tick` is one control step: the :class:`Supervisor` decides from the input
@@ -16,6 +21,13 @@ otherwise the stop ramp brakes the last command; either command then passes the
 :class:`SafetyLimiter` (person and obstacle clearance, velocity and acceleration limits).
 No ROS here: the node converts messages and the clock, the in-process runner calls the
 same methods with sim time.
+
+Output etiquette (:attr:`Command.publish`): while disabled (:meth:`set_enabled`), and while
+idle (no command from the control law and the stop ramp at zero), one zero is published
+and then nothing, so teleop or a twist_mux input of lower priority can drive the base;
+``publish_idle`` keeps the zeros coming (a lockstep sim advances on each command). When
+the control law takes over again (re-acquired person, odometry back, re-enabled) the
+safety limiter's soft start ramps the speed limits up from the last command.
 """
 
 from __future__ import annotations
@@ -32,6 +44,7 @@ from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, Con
 from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import Decision, OdomHistory, StampGate, State, Supervisor, SupervisorParams
 
@@ -46,14 +59,22 @@ class Command:
     state_changed: bool  # log it once
     output: ControlOutput | None  # what the control law produced (None on the stop ramp)
     stopping: bool  # the stop ramp, not the control law, made the command
+    publish: bool = True  # False: disabled or idle after the final zero, send nothing
 
 
 class Pipeline:
     """Gates, placement, person tracking, supervision, control law and safety, in that order."""
 
     def __init__(self, cfg: ControllerConfig, supervisor: SupervisorParams | None = None,
-                 estimator: EstimatorParams | None = None, safety: SafetyParams | None = None) -> None:
+                 estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
+                 frames: FrameParams | None = None, external_pose: bool = False, publish_idle: bool = True) -> None:
         self.cfg = cfg
+        self.frames = Frames(frames)
+        self.external_pose = external_pose
+        self.publish_idle = publish_idle
+        self.enabled = True
+        self._zero_sent = False  # the final zero of an idle or disabled spell went out
+        self._resume = False  # start the soft ramp when the control law next runs
         sup_p = supervisor or SupervisorParams()
         self.sup = Supervisor(sup_p, cfg.limits)
         self.estimator = PersonEstimator(estimator or EstimatorParams())
@@ -61,6 +82,7 @@ class Pipeline:
         self.ctrl = AccompanyController(cfg)
         self.person_gate = StampGate(sup_p.max_future)
         self.odom_gate = StampGate(sup_p.max_future)
+        self.pose_gate = StampGate(sup_p.max_future)  # the external robot pose
         self.history = OdomHistory()
         self.robot: Pose | None = None
         self.robot_vel = (0.0, 0.0)
@@ -77,25 +99,49 @@ class Pipeline:
         return reason
 
     def on_odom(self, stamp: float, pose: Pose, v: float, w: float, now: float) -> str | None:
-        """The robot pose and velocity at ``stamp``; the refusal reason, or None if taken."""
+        """The robot pose and velocity at ``stamp``; the refusal reason, or None if taken.
+        With ``external_pose`` only the velocity is used."""
         reason = self.odom_gate.check(stamp, now, (pose.x, pose.y, pose.th, v, w))
-        if reason is None and self.robot is not None and \
-                math.hypot(pose.x - self.robot.x, pose.y - self.robot.y) > self.sup.p.odom_jump:
-            reason = "jump"
+        if reason is None and not self.external_pose:
+            reason = self._jump(pose)
         if reason is not None:
             return self._refuse("odom", reason)
-        self.robot = pose
         self.robot_vel = (v, w)
-        self.t_odom = stamp
-        self.history.add(stamp, pose, v, w)
+        if not self.external_pose:
+            self._take_pose(stamp, pose)
         return None
+
+    def on_robot_pose(self, stamp: float, pose: Pose, now: float) -> str | None:
+        """The robot pose in the VICON world frame (``external_pose``); moved into odom.
+        The odometry watchdog then watches this stream, the velocity stays odometry's."""
+        reason = self.pose_gate.check(stamp, now, (pose.x, pose.y, pose.th))
+        odom_pose = self.frames.world_pose_to_odom(pose)
+        if reason is None:
+            reason = self._jump(odom_pose)
+        if reason is not None:
+            return self._refuse("robot_pose", reason)
+        self._take_pose(stamp, odom_pose)
+        return None
+
+    def _jump(self, pose: Pose) -> str | None:
+        if self.robot is not None and math.hypot(pose.x - self.robot.x, pose.y - self.robot.y) > self.sup.p.odom_jump:
+            return "jump"
+        return None
+
+    def _take_pose(self, stamp: float, pose: Pose) -> None:
+        self.robot = pose
+        self.t_odom = stamp
+        self.history.add(stamp, pose, *self.robot_vel)
 
     def robot_at(self, stamp: float) -> Pose | None:
         """The robot pose at ``stamp`` from the odometry history (None outside it)."""
         return self.history.at(stamp)
 
-    def on_person(self, stamp: float, x: float, y: float, in_robot_frame: bool, now: float) -> str | None:
-        """A person position at ``stamp``, in the robot frame or in odom; the refusal reason, or None."""
+    def on_person(self, stamp: float, x: float, y: float, in_robot_frame: bool, now: float,
+                  in_world_frame: bool = False) -> str | None:
+        """A person position at ``stamp``: in the receiver frame on the robot
+        (``in_robot_frame``), in the VICON world (``in_world_frame``) or in odom; the
+        refusal reason, or None."""
         reason = self.person_gate.check(stamp, now, (x, y))
         if reason is not None:
             return self._refuse("person", reason)
@@ -103,8 +149,10 @@ class Pipeline:
             robot = self.history.at(stamp)
             if robot is None:
                 return self._refuse("person", "no_odom_at_stamp")
-            dx, dy = to_world(x, y, robot.th)
+            dx, dy = to_world(*self.frames.receiver_to_base(x, y), robot.th)
             x, y = robot.x + dx, robot.y + dy
+        elif in_world_frame:
+            x, y = self.frames.world_to_odom(x, y)
         if not self.estimator.initialised:
             # until the person walks, assume they face the way the robot does: a track
             # started before the first odometry faced 0 rad and, with the robot facing
@@ -126,6 +174,15 @@ class Pipeline:
     def person(self, now: float) -> PersonState | None:
         return self.estimator.state(now) if self.estimator.initialised else None
 
+    def set_enabled(self, enabled: bool) -> None:
+        """Disable (publish a final zero, then nothing) or re-enable (soft start from rest)."""
+        if enabled and not self.enabled:
+            self.ctrl.reset()
+            self.safety.reset(0.0, 0.0)
+            self.sup.published(0.0, 0.0)
+            self._resume = True
+        self.enabled = enabled
+
     def tick(self, now: float) -> Command:
         """One control step at clock time ``now``."""
         dt = 1.0 / self.cfg.rate_hz if self.last_tick is None else max(now - self.last_tick, 0.0)
@@ -136,9 +193,17 @@ class Pipeline:
         robot = None if self.robot is None else (self.history.at(now) or self.robot)
         person = self.person(now)
         out = None
+        if not self.enabled:
+            # the operator drives: no command of ours, one zero to hand over
+            publish = not self._zero_sent
+            self._zero_sent = True
+            return Command(0.0, 0.0, dec.state, dec.changed, None, True, publish)
         if dec.run and robot is not None and person is not None:
             if dec.reset:
                 self.ctrl.reset()
+            if dec.reset or self._resume:
+                self.safety.start_ramp()
+                self._resume = False
             out = self.ctrl.step(now, robot, self.robot_vel, person, self.obstacles)
             v, w = out.v, out.w
         else:
@@ -153,7 +218,10 @@ class Pipeline:
         if out is not None:
             self.last_out = out
             changed = self.sup.set_avoiding(out.avoiding, now) or changed
-        return Command(v, w, self.sup.state, changed, out, out is None)
+        idle = out is None and v == 0.0 and w == 0.0
+        publish = self.publish_idle or not (idle and self._zero_sent)
+        self._zero_sent = idle
+        return Command(v, w, self.sup.state, changed, out, out is None, publish)
 
     # --- run-time reconfiguration ---------------------------------------------------------------
     def reconfigure(self, cfg: ControllerConfig, supervisor: SupervisorParams, estimator: EstimatorParams,

@@ -11,7 +11,14 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
    creates motion (reversing away is the controller's business), and objects behind
    the direction of motion do not limit it.
-2. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
+2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
+   again (the person re-acquired after ``person_lost``, odometry back, the node
+   re-enabled) the velocity box grows linearly over ``resume_ramp`` seconds, from the
+   speed of the last published command (0 after a full stop: it starts from rest) to the
+   full ``limits``; with the default 2 s, no command of the first second exceeds half
+   of ``v_max`` or ``w_max`` (before, the acceleration limits alone let a re-acquired
+   person, now metres away, pull v to 1.8 m/s and w to 2 rad/s within a second).
+3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
    the last published command, so no command spike leaves the node even if the
    controller was reset or produced NaN.
 
@@ -46,6 +53,8 @@ class SafetyParams:
     decel: float = param(1.5, "deceleration the stop is planned with (capped by limits.a_max)", "m/s^2", 0.05, 50.0)
     reaction_time: float = param(0.15, "delay before braking takes effect (control period + base lag)", "s", 0.0, 2.0)
     person_motion: bool = param(True, "count a person walking toward the robot against the stopping budget")
+    resume_ramp: float = param(2.0, "after a re-acquisition or re-enable, the speed limits grow to full over this time"
+                               " (0 = off)", "s", 0.0, 30.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,6 +87,8 @@ class SafetyLimiter:
         self.limiter.reset(0.0, 0.0)  # a base starts at rest; the node resets to the measured velocity
         self.status = SafetyStatus(math.inf, "", math.inf, math.inf, False)
         self.scaled_steps = 0
+        # soft start: (time into the ramp, |v| and |w| it starts from), None when off
+        self._ramp: tuple[float, float, float] | None = None
 
     @property
     def decel(self) -> float:
@@ -87,6 +98,30 @@ class SafetyLimiter:
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
         """Start the acceleration limit from (v, w), e.g. the measured velocity at start."""
         self.limiter.reset(v, w)
+
+    def start_ramp(self) -> None:
+        """Begin the soft start from the last published command (see the module docstring)."""
+        if self.p.resume_ramp <= 0.0:
+            return
+        pv, pw = self.limiter.prev or (0.0, 0.0)
+        self._ramp = (0.0, abs(pv), abs(pw))
+
+    @property
+    def ramping(self) -> bool:
+        return self._ramp is not None
+
+    def _soft_start(self, v: float, w: float, dt: float) -> tuple[float, float]:
+        if self._ramp is None:
+            return v, w
+        t, v0, w0 = self._ramp
+        s = min(t / self.p.resume_ramp, 1.0)
+        lim = self.limits
+        v_cap = v0 + s * (max(lim.v_max, -lim.v_min) - v0)
+        w_cap = w0 + s * (lim.w_max - w0)
+        v = min(max(v, -v_cap), v_cap)
+        w = min(max(w, -w_cap), w_cap)
+        self._ramp = None if s >= 1.0 else (t + dt, v0, w0)
+        return v, w
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
                  obstacles: NDArray[np.float64] = NO_OBSTACLES) -> tuple[float, float]:
@@ -98,7 +133,7 @@ class SafetyLimiter:
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
-        return self.limiter(v, w, dt)
+        return self.limiter(*self._soft_start(v, w, dt), dt)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
                    obstacles: NDArray[np.float64]) -> float:

@@ -6,7 +6,9 @@ psi_L = (v - d w) / r and scaled down together if either exceeds the wheel-speed
 lag ``lag_tau`` bounded by the motors' acceleration limits (the paper's robot "responds
 with lag"); the pose is integrated exactly along the arc, with the straight-line
 fallback for |w| dt below 1e-9. Optional wheel slip (a fraction of wheel speed lost) and
-a per-wheel speed bias model a worn or slipping base.
+a per-wheel speed bias model a worn or slipping base: they act on the true motion
+(``pose``) but not on the wheel encoders, so the odometry (``odom``, integrated from the
+commanded wheel motion) drifts away from the truth, as a real base's does.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class DiffDriveBase:
                  wheel_bias: tuple[float, float] = (0.0, 0.0)) -> None:
         self.p = params
         self.pose = pose
+        self.odom = pose  # dead reckoning from the wheel encoders (starts at the true pose)
         self.v = 0.0
         self.w = 0.0
         self.slip = slip
@@ -71,6 +74,7 @@ class DiffDriveBase:
         self.v += clamp(a * (v_t - self.v), -p.a_max * dt, p.a_max * dt)
         self.w += clamp(a * (w_t - self.w), -p.dw_max * dt, p.dw_max * dt)
         v, w = self.v, self.w
+        self.odom = integrate_unicycle(self.odom, v, w, dt)
         if self.slip or self.wheel_bias != (0.0, 0.0):
             pr, pl = self.wheel_rates(v, w)
             pr = pr * (1.0 - self.slip) * (1.0 + self.wheel_bias[0])

@@ -22,6 +22,7 @@ from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
@@ -78,19 +79,27 @@ def amfitrack_estimator() -> EstimatorParams:
 
 def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
                estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
-               supervisor: SupervisorParams | None = None) -> Trajectory:
-    """One scenario with the person seen through ``sensor`` and the robot's whole chain."""
+               supervisor: SupervisorParams | None = None, world_params: WorldParams | None = None,
+               frames: FrameParams | None = None, robot_pose: bool = False) -> Trajectory:
+    """One scenario with the person seen through ``sensor`` and the robot's whole chain.
+
+    The controller gets the base's odometry (which drifts under ``world_params.slip``);
+    with ``robot_pose`` also the true robot pose, as motion capture gives it, for the
+    pose. ``frames`` are the controller's fixed transforms. The log holds the truth."""
     cfg = dataclasses.replace(cfg, side=sc.side)
-    world = SimWorld(sc, sensor, WorldParams(step_hz=cfg.rate_hz, seed=seed))
+    world_params = dataclasses.replace(world_params or WorldParams(), step_hz=cfg.rate_hz, seed=seed)
+    world = SimWorld(sc, sensor, world_params)
     if estimator is None and sensor.source == "amfitrack":
         estimator = amfitrack_estimator()
-    pipe = Pipeline(cfg, supervisor, estimator, safety)
+    pipe = Pipeline(cfg, supervisor, estimator, safety, frames, external_pose=robot_pose)
     pipe.set_obstacles(sc.obstacles)
     n = int(round(world.duration * world.world.step_hz)) + 1
     log = np.zeros((n, 13))
     for i in range(n):
         t, robot = world.t, world.robot
-        pipe.on_odom(t, robot, world.base.v, world.base.w, t)
+        pipe.on_odom(t, world.base.odom, world.base.v, world.base.w, t)
+        if robot_pose:
+            pipe.on_robot_pose(t, robot, t)
         for s in world.sense():
             pipe.on_person(s.stamp, s.x, s.y, s.in_robot_frame, t)
         cmd = pipe.tick(t)

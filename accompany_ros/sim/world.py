@@ -26,6 +26,7 @@ import numpy as np
 from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import BaseParams, param
+from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.scenario import Scenario
 
@@ -55,6 +56,9 @@ class SensorParams:
     range_limit: float = param(0.0, "beacon range (0 = unlimited)", "m", 0.0, 100.0)
     glitch_at: float = param(-1.0, "time of a one-sample pose glitch (negative = none)", "s", -1.0, 1e6)
     glitch_size: float = param(2.0, "size of the glitch", "m", 0.0, 100.0)
+    receiver_x: float = param(0.0, "AmfiTrack receiver mounting on the base, forward", "m", -5.0, 5.0)
+    receiver_y: float = param(0.0, "AmfiTrack receiver mounting on the base, left", "m", -5.0, 5.0)
+    receiver_yaw: float = param(0.0, "AmfiTrack receiver mounting yaw on the base", "rad", -math.pi, math.pi)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +72,7 @@ class WorldParams:
     odom_dead_after: float = param(-1.0, "odometry stops at this time (negative = never)", "s", -1.0, 1e6)
     base_delay: float = param(0.0, "commands reach the wheels this late (a delayed base)", "s", 0.0, 5.0)
     seed: int = param(0, "random seed of noise and faults")
+    loop: bool = param(False, "restart the person's walk at its end (else they stand still there)")
 
 
 @dataclasses.dataclass(frozen=True, order=True)
@@ -98,6 +103,9 @@ class SimWorld:
         self.base = DiffDriveBase(base or BaseParams(), scenario.robot_pose(self.person_model.state(0.0)),
                                   world.slip, (world.wheel_bias_right, world.wheel_bias_left))
         self.person: PersonState = self.person_model.state(0.0)
+        self.person_k = 0  # steps of the walk's own clock: it stands still while ``hold_person``
+        self.hold_person = False
+        self.receiver = Frames(FrameParams(sensor.receiver_x, sensor.receiver_y, sensor.receiver_yaw))
         self._next_sample = 0.0
         self._burst_until = -1.0
         self._queue: list[PoseSample] = []
@@ -108,6 +116,10 @@ class SimWorld:
     @property
     def t(self) -> float:
         return self.k * self.dt
+
+    @property
+    def person_t(self) -> float:
+        return self.person_k * self.dt
 
     @property
     def robot(self) -> Pose:
@@ -127,7 +139,11 @@ class SimWorld:
             v, w = self._cmds.popleft()
         self.base.step(v, w, self.dt)
         self.k += 1
-        self.person = self.person_model.state(self.t)
+        if not self.hold_person:
+            self.person_k += 1
+            if self.world.loop and self.person_t > self.person_model.duration:
+                self.person_k = 0  # a figure-8 ends where it starts; a straight walk jumps back
+        self.person = self.person_model.state(self.person_t)
 
     def _period(self) -> float:
         s = self.sensor
@@ -171,8 +187,8 @@ class SimWorld:
         if s.glitch_at >= 0.0 and s.glitch_at <= t < s.glitch_at + self._period():
             y += s.glitch_size
         yaw = wrap(p.th + BEACON_YAW_OFFSET)
-        if amfi:
-            bx, by = to_body(x - r.x, y - r.y, r.th)
-            x, y, yaw = bx, by, wrap(yaw - r.th)
+        if amfi:  # in the receiver's frame, wherever it is mounted on the base
+            x, y = self.receiver.base_to_receiver(*to_body(x - r.x, y - r.y, r.th))
+            yaw = wrap(yaw - r.th - self.receiver.p.receiver_yaw)
         delay = s.latency + (abs(float(self.rng.normal(0.0, s.jitter))) if s.jitter > 0.0 else 0.0)
         heapq.heappush(self._queue, PoseSample(t + delay, t, amfi, x, y, yaw))

@@ -11,6 +11,17 @@ controller:
     intimate_radius: 0.45  # m, intimate zone radius (rho_d must exceed it)
     robot_radius: 0.3  # m, robot footprint radius
     obstacle_radius: 0.3  # m, radius of point obstacles (PoseArray)
+    cmd_vel_stamped: true  # TwistStamped (Jazzy's diff_drive_controller); false for a base that takes Twist
+    enabled: true  # false: publish nothing (teleop drives); also the ~/enable service (std_srvs/SetBool)
+    publish_idle: false  # idle without a person: one zero, then silence (true only beside a lockstep sim)
+    robot_pose_topic: ""  # motion-capture robot pose (PoseStamped, world frame) for the pose, "" = odometry
+    frames:  # fixed transforms standing in for tf2 (parent -> child: the child's pose in the parent)
+      receiver_x: 0.0  # m, AmfiTrack receiver on base_link, forward
+      receiver_y: 0.0  # m, left
+      receiver_yaw: 0.0  # rad
+      odom_x: 0.0  # m, odom origin in the VICON world frame
+      odom_y: 0.0  # m
+      odom_yaw: 0.0  # rad
     target_margin: 0.25  # m, keep the desired pose this far beyond obstacle contact, for every avoidance method (0 = off)
     admittance:
       m_xy: 1.0  # kg, virtual mass i on x and y (retuned; paper 0.01)

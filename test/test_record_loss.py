@@ -32,7 +32,7 @@ def _env(offset: int) -> dict[str, str]:
 
 
 def _record(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([str(BIN / "record"), "--output", str(bag)], env=env, stdout=log.open("wb"),
+    return subprocess.Popen([str(BIN / "record"), "--output", str(bag), "--cmd-vel-twist"], env=env, stdout=log.open("wb"),
                             stderr=subprocess.STDOUT)
 
 

@@ -29,6 +29,12 @@ RUN_MARGIN = 60.0
 STOP_TIMEOUT = 10.0  # s to wait for a process after SIGINT
 
 
+#: the overlays that turn the shipped real-time setup into a lockstep run on the sim's /clock
+LOCKSTEP = {name: ["--params-file", str(config_dir() / f"{file}.yaml")]
+            for name, file in (("sim", "sim_lockstep"), ("controller", "controller_sim_time"),
+                               ("record", "record_sim_time"))}
+
+
 class GraphError(AccompanyError):
     """A process of the graph failed or the bag is unusable."""
 
@@ -91,19 +97,17 @@ def run_graph(scenario: str, out: Path, *, source: str = "amfitrack", rate_facto
     env = graph_env(domain_id)
     bag = out / "bag"
     pfile = params_file or config_dir() / "controller.yaml"
-    common = {"use_sim_time": True, "cmd_vel_stamped": stamped}
-    ctrl_p = {**common, "side": sc.side, **(controller or {})}
+    ctrl_p = {"cmd_vel_stamped": stamped, "side": sc.side, **(controller or {})}
     sim_p = {"scenario": str(resolve(scenario)), "source": source, "rate_factor": float(rate_factor),
              "cmd_vel_stamped": stamped, "wait_subscribers": 2, **(sim or {})}
-    rec_args = ["--output", str(bag)] + (["--cmd-vel-stamped"] if stamped else [])
+    rec_args = ["--output", str(bag)] + ([] if stamped else ["--cmd-vel-twist"])
     procs: dict[str, subprocess.Popen[bytes]] = {}
     t0 = time.monotonic()
     try:
-        procs["record"] = start("record", [*rec_args, "--ros-args", *ros_params({"use_sim_time": True})], env,
-                                out / "record.log")
-        procs["controller"] = start("controller", ["--ros-args", "--params-file", str(pfile), *ros_params(ctrl_p)],
-                                    env, out / "controller.log")
-        procs["sim"] = start("sim", ["--ros-args", *ros_params(sim_p)], env, out / "sim.log")
+        procs["record"] = start("record", [*rec_args, "--ros-args", *LOCKSTEP["record"]], env, out / "record.log")
+        procs["controller"] = start("controller", ["--ros-args", "--params-file", str(pfile), *LOCKSTEP["controller"],
+                                                   *ros_params(ctrl_p)], env, out / "controller.log")
+        procs["sim"] = start("sim", ["--ros-args", *LOCKSTEP["sim"], *ros_params(sim_p)], env, out / "sim.log")
         try:
             procs["sim"].wait(sc.duration / max(rate_factor, 1.0) + RUN_MARGIN if rate_factor else RUN_MARGIN * 3)
         except subprocess.TimeoutExpired as err:
@@ -125,12 +129,14 @@ class GraphBag:
 
 
 def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
-    """Robot from /odom, person from /human/pose_truth, command from /cmd_vel, joined on
-    the sim-time stamp of each step (log time for an unstamped Twist)."""
+    """Robot from /robot/pose_truth (from /odom in bags without it; odometry drifts under
+    slip), person from /human/pose_truth, command from /cmd_vel, joined on the sim-time
+    stamp of each step (log time for an unstamped Twist)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     odom: dict[int, tuple[float, float, float]] = {}
     truth: dict[int, tuple[float, float, float]] = {}
+    robot_truth: dict[int, tuple[float, float, float]] = {}
     cmd: dict[int, tuple[float, float]] = {}
     obstacles = np.zeros((0, 3))
     counts: dict[str, int] = {}
@@ -143,9 +149,10 @@ def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
                 if conn.topic == "/odom":
                     p, q = msg.pose.pose.position, msg.pose.pose.orientation
                     odom[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-                elif conn.topic == "/human/pose_truth":
+                elif conn.topic in ("/human/pose_truth", "/robot/pose_truth"):
                     p, q = msg.pose.position, msg.pose.orientation
-                    truth[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+                    into = truth if conn.topic == "/human/pose_truth" else robot_truth
+                    into[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
                 elif conn.topic == "/cmd_vel":
                     tw = msg.twist if hasattr(msg, "header") else msg
                     # first per step: the zero sent on shutdown repeats the last stamp
@@ -158,10 +165,11 @@ def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
                             states.append((logtime * 1e-9, st.message))
     except (AnyReaderError, OSError) as err:
         raise GraphError(f"cannot read bag {path}: {err}") from err
-    keys = sorted(k for k in odom if k in truth and k in cmd)
+    robot = robot_truth or odom
+    keys = sorted(k for k in robot if k in truth and k in cmd)
     if len(keys) < 2:
         raise GraphError(f"bag {path} has no aligned odom/truth/cmd samples ({counts})")
-    log = Trajectory(t=np.array(keys, dtype=float) * 1e-9, robot=np.array([odom[k] for k in keys]),
+    log = Trajectory(t=np.array(keys, dtype=float) * 1e-9, robot=np.array([robot[k] for k in keys]),
                      person=np.array([truth[k] for k in keys]), cmd=np.array([cmd[k] for k in keys]),
                      obstacles=obstacles, side=side, rho_d=cfg.rho_d, robot_radius=cfg.robot_radius)
     return GraphBag(log, counts, states)

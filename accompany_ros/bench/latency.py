@@ -34,7 +34,7 @@ WARMUP = 2.0  # s of inputs before measuring
 def measure(rate: float, duration: float) -> dict[str, Any]:
     env = graph_env()
     proc = subprocess.Popen([str(bin_dir() / "controller"), "--ros-args", "--params-file",
-                             str(config_dir() / "controller.yaml")], env=env,
+                             str(config_dir() / "controller.yaml"), "-p", "cmd_vel_stamped:=false"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     import os
 

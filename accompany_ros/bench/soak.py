@@ -55,7 +55,7 @@ def soak(sim_seconds: float, out: Path, rate_factor: float = 0.0) -> dict[str, A
 
     import yaml
 
-    from accompany_ros.bench.graph import GraphError, graph_env, ros_params, start, stop
+    from accompany_ros.bench.graph import LOCKSTEP, GraphError, graph_env, ros_params, start, stop
 
     lap = tables.figure8_scenario().person_model().duration
     laps = max(int(math.ceil(sim_seconds / lap)), 1) + 1  # a lap's duration includes its start and stop
@@ -69,12 +69,11 @@ def soak(sim_seconds: float, out: Path, rate_factor: float = 0.0) -> dict[str, A
     samples: dict[str, list[tuple[float, float]]] = {"record": [], "controller": [], "sim": []}
     t0 = time.monotonic()
     try:
-        procs["record"] = start("record", ["--output", str(out / "bag"), "--cmd-vel-stamped", "--ros-args",
-                                           *ros_params({"use_sim_time": True})], env, out / "record.log")
+        procs["record"] = start("record", ["--output", str(out / "bag"), "--ros-args", *LOCKSTEP["record"]],
+                                env, out / "record.log")
         procs["controller"] = start("controller", ["--ros-args", "--params-file", str(config_dir() / "controller.yaml"),
-                                                   *ros_params({"use_sim_time": True, "cmd_vel_stamped": True})],
-                                    env, out / "controller.log")
-        procs["sim"] = start("sim", ["--ros-args", *ros_params({"scenario": str(scenario), "source": "vicon",
+                                                   *LOCKSTEP["controller"]], env, out / "controller.log")
+        procs["sim"] = start("sim", ["--ros-args", *LOCKSTEP["sim"], *ros_params({"scenario": str(scenario), "source": "vicon",
                                                                  "rate_factor": rate_factor, "cmd_vel_stamped": True,
                                                                  "wait_subscribers": 2})], env, out / "sim.log")
         while procs["sim"].poll() is None:

@@ -17,6 +17,7 @@ from rclpy.exceptions import (
 )
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -56,6 +57,8 @@ def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool 
     for spec in specs(cls):
         name = prefix + spec.name
         default = float(spec.default) if spec.type is float else spec.default
+        if spec.type is float:
+            _int_to_float(node, name)
         try:
             node.declare_parameter(name, default, descriptor(spec, read_only))
         except InvalidParameterValueException as err:
@@ -65,6 +68,44 @@ def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool 
             raise StartError(f"parameter {name}: expected {spec.type.__name__}, got {_override(node, name)!r}") from err
         names.append(name)
     return names
+
+
+def _int_to_float(node: Node, name: str) -> None:
+    """Take ``-p rate_hz:=100`` (an integer to rcl's YAML) for the float parameter it means."""
+    p = node._parameter_overrides.get(name)  # noqa: SLF001 - rclpy has no public hook before declaration
+    if p is not None and p.type_ == Parameter.Type.INTEGER:
+        node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(p.value))  # noqa: SLF001
+
+
+#: parameters rclpy itself may declare on a node
+_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def refuse_unknown_parameters(node: Node) -> None:
+    """A parameter given in a params file or with ``-p`` that the node never declared is
+    a typo (``rho`` for ``rho_d``): one line and exit 2, rather than silently ignored.
+    Called once the node is fully built, so every declaration has happened."""
+    given = node._parameter_overrides  # noqa: SLF001 - the only record of what was given
+    unknown = sorted(n for n in given if not node.has_parameter(n) and n not in _RCLPY_PARAMETERS
+                     and not n.startswith("qos_overrides."))
+    if unknown:
+        raise StartError(f"unknown parameter(s) for {node.get_name()}: {', '.join(unknown)} "
+                         f"(ros2 param list shows the known ones)")
+
+
+def other_type_on_topic(node: Node, topic: str, ours: str) -> list[str]:
+    """One line per node that publishes or subscribes ``topic`` with a type other than
+    ``ours`` (e.g. a base taking Twist where we send TwistStamped: DDS never matches them,
+    so the base would silently get nothing)."""
+    lines = []
+    for kind, infos in (("subscribes", node.get_subscriptions_info_by_topic(topic)),
+                        ("publishes", node.get_publishers_info_by_topic(topic))):
+        for info in infos:
+            if info.topic_type != ours:
+                who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                lines.append(f"{who} {kind} {topic} as {info.topic_type}, this node uses {ours}: "
+                             f"they never connect (set cmd_vel_stamped or remap)")
+    return lines
 
 
 def _override(node: Node, name: str) -> Any:
@@ -82,6 +123,8 @@ def values(node: Node, names: Iterable[str], prefix: str = "") -> dict[str, Any]
 
 def declare(node: Node, name: str, default: Any, desc: str, read_only: bool = True) -> Any:
     """Declare a structural parameter (topic, frame, file) and return its value."""
+    if isinstance(default, float):
+        _int_to_float(node, name)
     try:
         return node.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=read_only)).value
     except (InvalidParameterTypeException, ParameterUninitializedException) as err:
@@ -116,6 +159,7 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
     code = 0
     try:
         node = make_node()
+        refuse_unknown_parameters(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if loop is not None:

@@ -8,6 +8,16 @@ from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
 The node only converts messages and reads the clock; everything from the input gates to
 the safety limiter is one :class:`~accompany_ros.runtime.pipeline.Pipeline`, the same
 object the fault sweep and ``accompany run --sensing`` drive.
+
+On the robot: ``cmd_vel`` is TwistStamped (Jazzy's diff_drive_controller) unless
+``cmd_vel_stamped`` is false, and a node on the topic with the other type is named in one
+line. ``enabled`` (parameter, or the ``~/enable`` SetBool service) hands the base to
+teleop: disabled, and idle without a person after the final zero, nothing is published
+(``publish_idle`` keeps the zeros for a lockstep sim). Frames without tf2: ``frames.*``
+place the AmfiTrack receiver on the base and odom in the VICON world; with
+``robot_pose_topic`` a motion-capture PoseStamped gives the robot pose and odometry only
+the velocity. A person or odometry stamp seconds away from this node's clock is one
+warning that names use_sim_time.
 """
 
 from __future__ import annotations
@@ -23,10 +33,12 @@ from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
+from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
 from accompany_ros.core.accompany import Pose
@@ -34,8 +46,18 @@ from accompany_ros.core.controller import NO_OBSTACLES
 from accompany_ros.core.geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
-from accompany_ros.nodes.common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+from accompany_ros.nodes.common import (
+    RELIABLE_QOS,
+    declare,
+    declare_specs,
+    other_type_on_topic,
+    run,
+    sec_to_stamp,
+    stamp_to_sec,
+    values,
+)
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
@@ -47,6 +69,12 @@ DIAG_HZ = 1.0
 #: a scan point cluster breaks where neighbours are further apart than this (m)
 SCAN_CLUSTER_GAP = 0.15
 WARN_THROTTLE = 2.0  # s
+#: input stamps further than this from the node's clock mean mixed clocks (wall vs sim) (s)
+CLOCK_MISMATCH = 5.0
+#: how often the cmd_vel topic is checked for a node using the other message type (s)
+TYPE_CHECK_PERIOD = 2.0
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 
 
 class ControllerNode(Node):
@@ -56,12 +84,20 @@ class ControllerNode(Node):
         self.sup_names = declare_specs(self, SupervisorParams)
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
         self.safety_names = declare_specs(self, SafetyParams, "safety.")
+        self.frame_names = declare_specs(self, FrameParams, "frames.", read_only=True)
         person_topic = declare(self, "person_topic", "/human/pose", "person pose topic (PoseStamped)")
         odom_topic = declare(self, "odom_topic", "/odom", "odometry topic (Odometry)")
         obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres (PoseArray)")
         scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source ('' = off)")
+        robot_pose_topic = declare(self, "robot_pose_topic", "",
+                                   "optional motion-capture robot pose (PoseStamped, world frame) replacing the "
+                                   "odometry pose ('' = off)")
         cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
-        self.stamped = bool(declare(self, "cmd_vel_stamped", False, "publish TwistStamped instead of Twist"))
+        self.stamped = bool(declare(self, "cmd_vel_stamped", True, "publish TwistStamped (false: Twist)"))
+        enabled = bool(declare(self, "enabled", True, "publish commands (false: silent, teleop drives; also ~/enable)",
+                               read_only=False))
+        publish_idle = bool(declare(self, "publish_idle", False,
+                                    "keep publishing zeros while idle (a lockstep sim advances on each command)"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
         self.world_frame = str(declare(self, "world_frame", "world", "motion-capture frame, taken as the odom frame"))
@@ -71,7 +107,12 @@ class ControllerNode(Node):
             raise ParameterError(f"person_frame_mode: {self.frame_mode!r} is not one of {', '.join(FRAME_MODES)}")
 
         self.cfg, sup_p, est_p, safety_p = self._candidate([])
-        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p)
+        frames = build(FrameParams, values(self, self.frame_names, "frames."))
+        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p, frames, external_pose=bool(robot_pose_topic),
+                             publish_idle=publish_idle)
+        self.pipe.set_enabled(enabled)
+        self._clock_warned = False
+        self._type_warned: set[str] = set()
         self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
         self.centres: NDArray[np.float64] = NO_OBSTACLES
         self.scan_obstacles: NDArray[np.float64] = NO_OBSTACLES
@@ -79,6 +120,7 @@ class ControllerNode(Node):
         self.tick_times: collections.deque[float] = collections.deque(maxlen=200)
         self.step_ms: collections.deque[float] = collections.deque(maxlen=2000)
 
+        self.cmd_topic = str(cmd_topic)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, cmd_topic, RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -87,6 +129,11 @@ class ControllerNode(Node):
         self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data)
         if scan_topic:
             self.create_subscription(LaserScan, scan_topic, self._on_scan, qos_profile_sensor_data)
+        if robot_pose_topic:
+            self.create_subscription(PoseStamped, robot_pose_topic, self._on_robot_pose, qos_profile_sensor_data)
+        self.create_service(SetBool, "~/enable", self._on_enable)
+        # graph checks run on the steady clock: with use_sim_time and no /clock yet they still run
+        self.create_timer(TYPE_CHECK_PERIOD, self._check_cmd_vel_types, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # registered after the declarations: rclpy runs on-set callbacks while declaring
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -111,8 +158,50 @@ class ControllerNode(Node):
             self.get_logger().warning(f"{what} refused: {reason} ({self.pipe.rejects[key]} so far)")
 
     # --- inputs ---------------------------------------------------------------------
+    def _check_clock(self, what: str, stamp: float) -> None:
+        """One warning when input stamps and this node's clock are seconds apart."""
+        if self._clock_warned:
+            return
+        off = stamp - self.now()
+        if abs(off) > CLOCK_MISMATCH:
+            self._clock_warned = True
+            sim = bool(self.get_parameter("use_sim_time").value)
+            self.get_logger().warning(
+                f"{what} stamps are {abs(off):.0f} s {'ahead of' if off > 0 else 'behind'} this node's "
+                f"{'sim' if sim else 'wall'} clock: give every node the same use_sim_time (true only with a sim "
+                f"that publishes /clock: config/sim_lockstep.yaml with config/controller_sim_time.yaml)")
+
+    def _check_cmd_vel_types(self) -> None:
+        for line in other_type_on_topic(self, self.cmd_topic, TWIST_STAMPED if self.stamped else TWIST):
+            if line not in self._type_warned:
+                self._type_warned.add(line)
+                self.get_logger().warning(line)
+
+    def _on_enable(self, req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
+        result = self.set_parameters([Parameter("enabled", value=bool(req.data))])[0]
+        resp.success = result.successful
+        resp.message = ("enabled" if req.data else "disabled") if result.successful else result.reason
+        return resp
+
+    def _on_robot_pose(self, msg: PoseStamped) -> None:
+        t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("robot pose", t)
+        if msg.header.frame_id not in (self.world_frame, self.odom_frame):
+            self._reject("frame", "robot_pose")
+            return
+        p, q = msg.pose.position, msg.pose.orientation
+        if not all(math.isfinite(c) for c in (q.x, q.y, q.z, q.w)):
+            self._reject("non_finite", "robot_pose")
+            return
+        pose = Pose(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        in_world = msg.header.frame_id == self.world_frame and self.world_frame != self.odom_frame
+        reason = self.pipe.on_robot_pose(t, pose, self.now(), in_world)
+        if reason is not None:
+            self._reject(reason, "robot_pose", counted=True)
+
     def _on_person(self, msg: PoseStamped) -> None:
         t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("person pose", t)
         frame = msg.header.frame_id
         in_robot = frame == self.base_frame and self.frame_mode in ("auto", "robot")
         in_world = frame in (self.odom_frame, self.world_frame) and self.frame_mode in ("auto", "world")
@@ -120,12 +209,14 @@ class ControllerNode(Node):
             self._reject("frame", "person")
             return
         p = msg.pose.position
-        reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now())
+        in_world_frame = in_world and frame == self.world_frame and frame != self.odom_frame
+        reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now(), in_world_frame)
         if reason is not None:
             self._reject(reason, "person", counted=True)
 
     def _on_odom(self, msg: Odometry) -> None:
         t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("odometry", t)
         if msg.header.frame_id not in (self.odom_frame, self.world_frame):
             self._reject("frame", "odom")
             return
@@ -186,7 +277,8 @@ class ControllerNode(Node):
             self.step_ms.append((time.perf_counter() - t0) * 1e3)
         if cmd.state_changed:
             self.get_logger().info(f"state: {cmd.state.value}")
-        self._publish_cmd(cmd.v, cmd.w, now)
+        if cmd.publish:
+            self._publish_cmd(cmd.v, cmd.w, now)
         self._periodic(now)
 
     def _publish_cmd(self, v: float, w: float, now: float) -> None:
@@ -263,7 +355,8 @@ class ControllerNode(Node):
             out["step_ms_p50"] = f"{float(np.percentile(self.step_ms, 50)):.3f}"
             out["step_ms_p99"] = f"{float(np.percentile(self.step_ms, 99)):.3f}"
         rejects = self.pipe.rejects
-        for what in ("person", "odom", "obstacles"):
+        out["enabled"] = str(self.pipe.enabled).lower()
+        for what in ("person", "odom", "robot_pose", "obstacles"):
             for reason in REASONS:
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
         out["estimator_rejected"] = str(self.pipe.estimator.rejected)
@@ -309,6 +402,13 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply(self, params: list[Parameter]) -> None:
+        for p in params:
+            if p.name == "enabled":
+                self.pipe.set_enabled(bool(p.value))
+                self.get_logger().info("enabled" if p.value else "disabled: publishing nothing")
+        params = [p for p in params if p.name != "enabled"]
+        if not params:
+            return
         cfg, sup_p, est_p, safety_p = self._candidate([])
         rate_changed = cfg.rate_hz != self.cfg.rate_hz
         self.cfg = cfg
@@ -321,7 +421,7 @@ class ControllerNode(Node):
 
 
 def _on_exit(node: Node) -> None:
-    if isinstance(node, ControllerNode):
+    if isinstance(node, ControllerNode) and node.pipe.enabled:  # disabled: teleop has the base
         node.publish_zero()
 
 

@@ -31,15 +31,17 @@ from rosbags.typesys import Stores, get_typestore
 
 from accompany_ros.nodes.common import StartError, declare, message_class, run
 
-#: what the demo and the evaluators need, with their types (so recording can start
-#: before the publishers exist); other topics are typed from the graph
+#: what the demo, the evaluators and a Foxglove replay need, with their types (so
+#: recording can start before the publishers exist); other topics are typed from the graph
 DEFAULT_TOPICS = {
     "/human/pose": "geometry_msgs/msg/PoseStamped",
     "/human/pose_truth": "geometry_msgs/msg/PoseStamped",
+    "/robot/pose_truth": "geometry_msgs/msg/PoseStamped",
     "/odom": "nav_msgs/msg/Odometry",
-    "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/cmd_vel": "geometry_msgs/msg/TwistStamped",
     "/obstacles": "geometry_msgs/msg/PoseArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/controller/markers": "visualization_msgs/msg/MarkerArray",
 }
 #: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
 BEST_EFFORT_TOPICS = ("/human/pose", "/obstacles")
@@ -55,7 +57,8 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--output", "-o", default=None, help="bag folder to create (default bags/rec_<time>)")
     p.add_argument("--topics", nargs="*", default=None, help="topics to record (default: the demo's)")
     p.add_argument("--types", nargs="*", default=None, help="topic:type pairs for topics not yet on the graph")
-    p.add_argument("--cmd-vel-stamped", action="store_true", help="/cmd_vel is TwistStamped")
+    p.add_argument("--cmd-vel-stamped", action="store_true", help="/cmd_vel is TwistStamped (the default)")
+    p.add_argument("--cmd-vel-twist", action="store_true", help="/cmd_vel is a plain Twist")
     p.add_argument("--discovery-timeout", type=float, default=5.0, help="wait for unknown topic types (s)")
     return p.parse_args(argv)
 
@@ -77,8 +80,8 @@ class RecordNode(Node):
         self.flush_period = float(declare(self, "flush_period", 0.5, "close the MCAP chunk this often [s]"))
         self.duration = opts.duration if opts.duration is not None else dur
         types = dict(DEFAULT_TOPICS)
-        if opts.cmd_vel_stamped:
-            types["/cmd_vel"] = "geometry_msgs/msg/TwistStamped"
+        if opts.cmd_vel_twist:
+            types["/cmd_vel"] = "geometry_msgs/msg/Twist"
         for pair in opts.types or []:
             topic, sep, msgtype = pair.partition(":")
             if not sep:

@@ -1,14 +1,19 @@
 """``sim``: stands in for the base and the person-pose source.
 
-Integrates the core base model from ``cmd_vel``, publishes ``/odom``, the person pose as
-AmfiTrack (robot frame) or VICON (world frame) would, the ground-truth person pose and
-the scenario's obstacles. The world itself is :class:`accompany_ros.simworld.SimWorld`.
+Integrates the core base model from ``cmd_vel``, publishes ``/odom`` (dead reckoning: it
+drifts from the truth under ``slip`` and the wheel biases), the true robot pose on its own
+topic (what motion capture would give), the person pose as AmfiTrack (receiver frame on
+the base) or VICON (world frame) would, the ground-truth person pose and the scenario's
+obstacles. The world itself is :class:`accompany_ros.sim.world.SimWorld`.
 
-Time: with ``publish_clock`` the sim owns ``/clock`` and stamps everything with sim time.
-With ``lockstep`` it advances by one step only after the command computed for the
-current step has arrived (or ``lockstep_timeout`` of wall time passed), so a run does
-not depend on CPU speed; ``rate_factor`` caps the speed (1 = real time, 0 = as fast as
-the loop goes). Without ``publish_clock`` it runs in wall time and stamps with it.
+Time, by default like a base: real time on the wall clock, stamped with it, driven by
+whatever publishes ``cmd_vel`` at whatever rate (teleop at 10 Hz included), until
+stopped. The person stands at the walk's start until the first command arrives, and at
+its end stands still (or walks it again with ``loop``). ``config/sim_lockstep.yaml``
+switches to what tests and benches use: ``publish_clock`` (the sim owns ``/clock`` and
+stamps with sim time), ``lockstep`` (one step only after the command for the current
+step has arrived, or ``lockstep_timeout`` of wall time passed, so a run does not depend
+on CPU speed), ``rate_factor`` 0 (as fast as that goes) and ``exit_at_end``.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from pathlib import Path
 from geometry_msgs.msg import Pose as PoseMsg
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -32,6 +38,7 @@ from accompany_ros.nodes.common import (
     StartError,
     declare,
     declare_specs,
+    other_type_on_topic,
     run,
     sec_to_stamp,
     stamp_to_sec,
@@ -46,6 +53,10 @@ OBSTACLE_HZ = 10.0
 SETTLE = 0.5
 #: a stamped command counts as the one for step t if within this of t (s)
 STAMP_EPS = 1e-6
+#: in real time, a sim this far behind the wall clock drops the backlog instead of racing (s)
+MAX_LAG = 0.2
+#: how often the cmd_vel topic is checked for a publisher of the other type (s)
+TYPE_CHECK_PERIOD = 2.0
 
 
 def resolve_scenario(name: str) -> Path:
@@ -63,21 +74,25 @@ class SimNode(Node):
         self.sensor_names = declare_specs(self, SensorParams, read_only=True)
         self.world_names = declare_specs(self, WorldParams, read_only=True)
         self.base_names = declare_specs(self, BaseParams, "base.", read_only=True)
-        self.lockstep = bool(declare(self, "lockstep", True, "advance only when the command for the step arrived"))
-        self.publish_clock = bool(declare(self, "publish_clock", True, "own /clock and stamp with sim time"))
+        self.lockstep = bool(declare(self, "lockstep", False, "advance only when the command for the step arrived"))
+        self.publish_clock = bool(declare(self, "publish_clock", False, "own /clock and stamp with sim time"))
         self.rate_factor = float(declare(self, "rate_factor", 1.0, "speed cap relative to real time (0 = none)"))
         self.lockstep_timeout = float(declare(self, "lockstep_timeout", 1.0, "wall time to wait for a command [s]"))
         self.wait_for_controller = float(declare(self, "wait_for_controller", 15.0,
                                                  "wall time to wait for the controller at start [s]"))
         self.wait_subscribers = int(declare(self, "wait_subscribers", 1, "/clock subscribers to wait for at start"))
-        self.exit_at_end = bool(declare(self, "exit_at_end", True, "exit when the scenario ends"))
+        self.exit_at_end = bool(declare(self, "exit_at_end", False, "exit when the scenario ends"))
+        self.person_waits = bool(declare(self, "person_waits", True,
+                                         "in real time, the person starts walking with the first command"))
         self.publish_truth = bool(declare(self, "publish_truth", True, "publish the true person pose"))
         person_topic = declare(self, "person_topic", "/human/pose", "person pose topic")
         truth_topic = declare(self, "truth_topic", "/human/pose_truth", "true person pose topic")
+        robot_truth_topic = declare(self, "robot_truth_topic", "/robot/pose_truth",
+                                    "true robot pose topic (world frame, as motion capture gives it)")
         odom_topic = declare(self, "odom_topic", "/odom", "odometry topic")
         obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres topic")
         cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
-        self.stamped = bool(declare(self, "cmd_vel_stamped", False, "cmd_vel is TwistStamped"))
+        self.stamped = bool(declare(self, "cmd_vel_stamped", True, "cmd_vel is TwistStamped (false: Twist)"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
         self.world_frame = str(declare(self, "world_frame", "world", "VICON frame (coincides with odom)"))
@@ -92,6 +107,8 @@ class SimNode(Node):
         except AccompanyError as err:
             raise StartError(str(err)) from err
         self.world = SimWorld(sc, sensor, world, self.base_p)
+        self.world.hold_person = self.person_waits and not self.lockstep
+        self.wall_now = 0.0  # wall clock at the current step (s), for stamps in real time
         self.cmd = (0.0, 0.0)
         self.cmd_count = 0
         self.cmd_stamp = -1.0
@@ -103,9 +120,12 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, odom_topic, RELIABLE_QOS)
         self.person_pub = self.create_publisher(PoseStamped, person_topic, qos_profile_sensor_data)
         self.truth_pub = self.create_publisher(PoseStamped, truth_topic, RELIABLE_QOS)
+        self.robot_truth_pub = self.create_publisher(PoseStamped, robot_truth_topic, RELIABLE_QOS)
         self.obstacles_pub = self.create_publisher(PoseArray, obstacles_topic, qos_profile_sensor_data)
         self.cmd_topic = cmd_topic
         self.create_subscription(TwistStamped if self.stamped else Twist, cmd_topic, self._on_cmd, RELIABLE_QOS)
+        self._type_warned: set[str] = set()
+        self.create_timer(TYPE_CHECK_PERIOD, self._check_cmd_vel_types, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"sim ready: {sc.name}, {sensor.source}, {self.world.duration:.1f} s, "
                                f"lockstep {self.lockstep}, rate factor {self.rate_factor}")
 
@@ -116,18 +136,34 @@ class SimNode(Node):
         self.cmd = (float(tw.linear.x), float(tw.angular.z))
         self.cmd_count += 1
         self.t_cmd = self.world.t
+        if self.world.hold_person:
+            self.world.hold_person = False
+            self.get_logger().info("first command: the person starts walking")
+
+    def _check_cmd_vel_types(self) -> None:
+        ours = "geometry_msgs/msg/TwistStamped" if self.stamped else "geometry_msgs/msg/Twist"
+        for line in other_type_on_topic(self, self.cmd_topic, ours):
+            if line not in self._type_warned:
+                self._type_warned.add(line)
+                self.get_logger().warning(line)
 
     # --- publishing ---------------------------------------------------------------
     def _stamp(self, msg_stamp: object, t: float) -> None:
-        sec_to_stamp(t + self.offset, msg_stamp)
+        """Sim time t as a stamp: itself with /clock, else the wall clock of that moment
+        (now minus how long ago t was in the sim), so a sim running late still stamps
+        fresh odometry."""
+        sec_to_stamp(t if self.publish_clock else self.wall_now - (self.world.t - t), msg_stamp)
 
     def publish_step(self) -> None:
         w, t = self.world, self.world.t
+        if not self.publish_clock:
+            self.wall_now = float(self.get_clock().now().nanoseconds) * 1e-9
         if w.odom_alive():
             o = Odometry()
             self._stamp(o.header.stamp, t)
             o.header.frame_id, o.child_frame_id = self.odom_frame, self.base_frame
-            o.pose.pose = _pose(w.robot.x, w.robot.y, w.robot.th)
+            odom = w.base.odom
+            o.pose.pose = _pose(odom.x, odom.y, odom.th)
             o.twist.twist.linear.x, o.twist.twist.angular.z = w.base.v, w.base.w
             self.odom_pub.publish(o)
         for s in w.sense():
@@ -138,6 +174,11 @@ class SimNode(Node):
             m.header.frame_id = self.odom_frame
             m.pose = _pose(w.person.x, w.person.y, w.person.th)
             self.truth_pub.publish(m)
+            r = PoseStamped()
+            self._stamp(r.header.stamp, t)
+            r.header.frame_id = self.world_frame
+            r.pose = _pose(w.robot.x, w.robot.y, w.robot.th)
+            self.robot_truth_pub.publish(r)
         if w.k % max(int(round(w.world.step_hz / OBSTACLE_HZ)), 1) == 0:
             arr = PoseArray()
             self._stamp(arr.header.stamp, t)
@@ -209,6 +250,9 @@ def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
         executor.spin_once(timeout_sec=0.0)
         if node.rate_factor > 0.0:
             target = wall0 + node.world.t / node.rate_factor
+            if not node.lockstep and time.monotonic() - target > MAX_LAG:
+                wall0 += time.monotonic() - target  # a base does not race to catch up
+                target = time.monotonic()
             while (left := target - time.monotonic()) > 0.0:
                 executor.spin_once(timeout_sec=left)
         if node.world.finished and node.exit_at_end:

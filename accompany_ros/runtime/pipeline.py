@@ -111,11 +111,12 @@ class Pipeline:
             self._take_pose(stamp, pose)
         return None
 
-    def on_robot_pose(self, stamp: float, pose: Pose, now: float) -> str | None:
-        """The robot pose in the VICON world frame (``external_pose``); moved into odom.
-        The odometry watchdog then watches this stream, the velocity stays odometry's."""
+    def on_robot_pose(self, stamp: float, pose: Pose, now: float, in_world_frame: bool = True) -> str | None:
+        """The robot pose from motion capture (``external_pose``), in the VICON world frame
+        (moved into odom) or already in odom. The odometry watchdog then watches this
+        stream; the velocity stays odometry's."""
         reason = self.pose_gate.check(stamp, now, (pose.x, pose.y, pose.th))
-        odom_pose = self.frames.world_pose_to_odom(pose)
+        odom_pose = self.frames.world_pose_to_odom(pose) if in_world_frame else pose
         if reason is None:
             reason = self._jump(odom_pose)
         if reason is not None:

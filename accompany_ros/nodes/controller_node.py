@@ -51,6 +51,7 @@ from accompany_ros.nodes.common import (
     declare,
     declare_specs,
     other_type_on_topic,
+    refuse_unknown_parameters,
     run,
     sec_to_stamp,
     stamp_to_sec,
@@ -138,6 +139,7 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.timer = self.create_timer(1.0 / self.cfg.rate_hz, self._tick)
+        refuse_unknown_parameters(self)  # before 'ready': a typo is the only line
         self.get_logger().info(
             f"controller ready: {self.cfg.method}/{self.cfg.avoidance}, side {self.cfg.side}, "
             f"rho_d {self.cfg.rho_d} m, {self.cfg.rate_hz} Hz, person on {person_topic}")

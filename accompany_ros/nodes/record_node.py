@@ -29,7 +29,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
-from accompany_ros.nodes.common import StartError, declare, message_class, run
+from accompany_ros.nodes.common import StartError, declare, message_class, refuse_unknown_parameters, run
 
 #: what the demo, the evaluators and a Foxglove replay need, with their types (so
 #: recording can start before the publishers exist); other topics are typed from the graph
@@ -78,6 +78,7 @@ class RecordNode(Node):
         dur = float(declare(self, "duration", 0.0, "stop after this long (0 = until SIGINT) [s]"))
         out = str(declare(self, "output", "", "bag folder to create"))
         self.flush_period = float(declare(self, "flush_period", 0.5, "close the MCAP chunk this often [s]"))
+        refuse_unknown_parameters(self)  # before the bag is created: a typo is the only line
         self.duration = opts.duration if opts.duration is not None else dur
         types = dict(DEFAULT_TOPICS)
         if opts.cmd_vel_twist:

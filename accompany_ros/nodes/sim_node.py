@@ -39,6 +39,7 @@ from accompany_ros.nodes.common import (
     declare,
     declare_specs,
     other_type_on_topic,
+    refuse_unknown_parameters,
     run,
     sec_to_stamp,
     stamp_to_sec,
@@ -126,6 +127,7 @@ class SimNode(Node):
         self.create_subscription(TwistStamped if self.stamped else Twist, cmd_topic, self._on_cmd, RELIABLE_QOS)
         self._type_warned: set[str] = set()
         self.create_timer(TYPE_CHECK_PERIOD, self._check_cmd_vel_types, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        refuse_unknown_parameters(self)  # before 'ready': a typo is the only line
         self.get_logger().info(f"sim ready: {sc.name}, {sensor.source}, {self.world.duration:.1f} s, "
                                f"lockstep {self.lockstep}, rate factor {self.rate_factor}")
 

@@ -182,6 +182,8 @@ class Pipeline:
             self.safety.reset(0.0, 0.0)
             self.sup.published(0.0, 0.0)
             self._resume = True
+        if not enabled and self.last_tick is None:
+            self._zero_sent = True  # disabled from the start: nothing to hand over
         self.enabled = enabled
 
     def tick(self, now: float) -> Command:

@@ -41,6 +41,14 @@ def test_executables_installed(install: Path) -> None:
     assert (install / "accompany_ros" / "share" / "accompany_ros" / "config" / "controller.yaml").is_file()
 
 
+def test_launch_layout_and_track_installed(install: Path) -> None:
+    share = install / "accompany_ros" / "share" / "accompany_ros"
+    for rel in ("launch/robot.launch.py", "launch/sim.launch.py", "config/foxglove/accompany.json",
+                "config/sim_lockstep.yaml", "config/controller_sim_time.yaml", "config/record_sim_time.yaml",
+                "config/scenarios/data/zara01_track90.txt"):
+        assert (share / rel).is_file(), rel
+
+
 def test_installed_controller_refuses_bad_value(install: Path) -> None:
     pkg = install / "accompany_ros"
     site = next((pkg / "lib").glob("python3*/site-packages"))

@@ -15,6 +15,8 @@ controller:
     enabled: true  # false: publish nothing (teleop drives); also the ~/enable service (std_srvs/SetBool)
     publish_idle: false  # idle without a person: one zero, then silence (true only beside a lockstep sim)
     robot_pose_topic: ""  # motion-capture robot pose (PoseStamped, world frame) for the pose, "" = odometry
+    receiver_frame: amfitrack_receiver  # AmfiTrack poses come in this frame or in base_link
+    use_tf2: true  # where tf2_ros is importable, the tf tree's receiver mounting and world->odom replace frames.*
     frames:  # fixed transforms standing in for tf2 (parent -> child: the child's pose in the parent)
       receiver_x: 0.0  # m, AmfiTrack receiver on base_link, forward
       receiver_y: 0.0  # m, left

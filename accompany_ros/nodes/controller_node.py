@@ -16,13 +16,17 @@ teleop: disabled, and idle without a person after the final zero, nothing is pub
 (``publish_idle`` keeps the zeros for a lockstep sim). Frames without tf2: ``frames.*``
 place the AmfiTrack receiver on the base and odom in the VICON world; with
 ``robot_pose_topic`` a motion-capture PoseStamped gives the robot pose and odometry only
-the velocity. A person or odometry stamp seconds away from this node's clock is one
-warning that names use_sim_time.
+the velocity. Where tf2_ros is importable (an apt Jazzy install; it is not on PyPI) and
+``use_tf2`` is on, the transforms ``base_frame -> receiver_frame`` and ``world_frame ->
+odom_frame`` found in the tf tree replace the ``frames.*`` values (checked once a second).
+A person or odometry stamp seconds away from this node's clock is one warning that names
+use_sim_time.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import time
 from typing import Any
@@ -58,7 +62,7 @@ from accompany_ros.nodes.common import (
     values,
 )
 from accompany_ros.runtime.estimator import EstimatorParams
-from accompany_ros.runtime.frames import FrameParams
+from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
@@ -102,6 +106,10 @@ class ControllerNode(Node):
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
         self.world_frame = str(declare(self, "world_frame", "world", "motion-capture frame, taken as the odom frame"))
+        self.receiver_frame = str(declare(self, "receiver_frame", "amfitrack_receiver",
+                                          "AmfiTrack receiver frame (poses in it or in base_frame are AmfiTrack)"))
+        use_tf2 = bool(declare(self, "use_tf2", True, "read the receiver mounting and world->odom from tf2 where "
+                               "tf2_ros is importable (else frames.*)"))
         self.frame_mode = str(declare(self, "person_frame_mode", "auto",
                                       "which person frames to accept: auto (robot or world), robot, world"))
         if self.frame_mode not in FRAME_MODES:
@@ -133,6 +141,9 @@ class ControllerNode(Node):
         if robot_pose_topic:
             self.create_subscription(PoseStamped, robot_pose_topic, self._on_robot_pose, qos_profile_sensor_data)
         self.create_service(SetBool, "~/enable", self._on_enable)
+        self.tf_buffer: Any = None
+        if use_tf2:
+            self._start_tf2()
         # graph checks run on the steady clock: with use_sim_time and no /clock yet they still run
         self.create_timer(TYPE_CHECK_PERIOD, self._check_cmd_vel_types, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # registered after the declarations: rclpy runs on-set callbacks while declaring
@@ -179,6 +190,33 @@ class ControllerNode(Node):
                 self._type_warned.add(line)
                 self.get_logger().warning(line)
 
+    def _start_tf2(self) -> None:
+        try:
+            import tf2_ros
+        except ImportError:
+            return  # PyPI wheels: the frames.* parameters stand
+        self.tf_buffer = tf2_ros.Buffer()
+        self._tf_listener = tf2_ros.TransformListener(self.tf_buffer, self)
+        self._tf_error = tf2_ros.TransformException
+        self.create_timer(1.0, self._frames_from_tf2, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _frames_from_tf2(self) -> None:
+        from rclpy.time import Time
+
+        found: dict[str, float] = {}
+        for parent, child, prefix in ((self.base_frame, self.receiver_frame, "receiver_"),
+                                      (self.world_frame, self.odom_frame, "odom_")):
+            try:  # lookup_transform(target, source): the source frame's pose in the target
+                tf = self.tf_buffer.lookup_transform(parent, child, Time())
+            except self._tf_error:
+                continue
+            t, q = tf.transform.translation, tf.transform.rotation
+            found.update({prefix + "x": t.x, prefix + "y": t.y, prefix + "yaw": yaw_from_quaternion(q.x, q.y, q.z, q.w)})
+        new = dataclasses.replace(self.pipe.frames.p, **found)
+        if new != self.pipe.frames.p:
+            self.pipe.frames = Frames(new)
+            self.get_logger().info(f"frames from tf2: {new}")
+
     def _on_enable(self, req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
         result = self.set_parameters([Parameter("enabled", value=bool(req.data))])[0]
         resp.success = result.successful
@@ -205,7 +243,7 @@ class ControllerNode(Node):
         t = stamp_to_sec(msg.header.stamp)
         self._check_clock("person pose", t)
         frame = msg.header.frame_id
-        in_robot = frame == self.base_frame and self.frame_mode in ("auto", "robot")
+        in_robot = frame in (self.base_frame, self.receiver_frame) and self.frame_mode in ("auto", "robot")
         in_world = frame in (self.odom_frame, self.world_frame) and self.frame_mode in ("auto", "world")
         if not (in_robot or in_world):
             self._reject("frame", "person")

@@ -171,7 +171,7 @@ def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round()
     robot drove a loop round them (2 of 5 demo runs left the comfort band for 2.3 s).
     Here the person stands at the origin and the robot 1 m to their left, both facing
     pi: nothing should move."""
-    from geometry_msgs.msg import PoseStamped, Twist
+    from geometry_msgs.msg import PoseStamped, TwistStamped
     from nav_msgs.msg import Odometry
 
     from accompany_ros.nodes.common import RELIABLE_QOS
@@ -180,7 +180,8 @@ def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round()
     with _controller_with_probe("start_probe") as (node, ex, out):
         person_pub = node.create_publisher(PoseStamped, "/human/pose", 10)
         odom_pub = node.create_publisher(Odometry, "/odom", RELIABLE_QOS)
-        node.create_subscription(Twist, "/cmd_vel", lambda m: cmds.append((m.linear.x, m.angular.z)), RELIABLE_QOS)
+        node.create_subscription(TwistStamped, "/cmd_vel", lambda m: cmds.append((m.twist.linear.x, m.twist.angular.z)),
+                                 RELIABLE_QOS)  # the shipped default: TwistStamped
         end = time.monotonic() + 15.0
         while (person_pub.get_subscription_count() == 0 or odom_pub.get_subscription_count() == 0) and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)

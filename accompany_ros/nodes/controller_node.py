@@ -105,7 +105,7 @@ class ControllerNode(Node):
                                     "keep publishing zeros while idle (a lockstep sim advances on each command)"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
-        self.world_frame = str(declare(self, "world_frame", "world", "motion-capture frame, taken as the odom frame"))
+        self.world_frame = str(declare(self, "world_frame", "world", "motion-capture (VICON) frame, placed in odom with frames.odom_*"))
         self.receiver_frame = str(declare(self, "receiver_frame", "amfitrack_receiver",
                                           "AmfiTrack receiver frame (poses in it or in base_frame are AmfiTrack)"))
         use_tf2 = bool(declare(self, "use_tf2", True, "read the receiver mounting and world->odom from tf2 where "
@@ -461,7 +461,7 @@ class ControllerNode(Node):
 
 
 def _on_exit(node: Node) -> None:
-    if isinstance(node, ControllerNode) and node.pipe.enabled:  # disabled: teleop has the base
+    if isinstance(node, ControllerNode) and not node.pipe.silent:  # silent: teleop may have the base
         node.publish_zero()
 
 

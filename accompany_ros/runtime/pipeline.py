@@ -175,6 +175,11 @@ class Pipeline:
     def person(self, now: float) -> PersonState | None:
         return self.estimator.state(now) if self.estimator.initialised else None
 
+    @property
+    def silent(self) -> bool:
+        """Disabled, or idle after the final zero: someone else may be driving."""
+        return not self.enabled or (self._zero_sent and not self.publish_idle)
+
     def set_enabled(self, enabled: bool) -> None:
         """Disable (publish a final zero, then nothing) or re-enable (soft start from rest)."""
         if enabled and not self.enabled:

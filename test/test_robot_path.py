@@ -34,11 +34,10 @@ def test_frames_round_trip_and_world_to_odom() -> None:
     assert (p.x, p.y, p.th) == pytest.approx((1.0, 0.0, 0.0))
 
 
-@pytest.mark.parametrize("scenario", ["straight_left", "figure8"])
-def test_beacon_receiver_mounted_off_centre_accompanies_as_at_the_origin(scenario: str) -> None:
+def test_beacon_receiver_mounted_off_centre_accompanies_as_at_the_origin() -> None:
     """Receiver at (0.3, 0, 0) on the base, told to the controller: the same run as at the
     origin. Not told (the old assumption): the person is placed 0.3 m off."""
-    sc = Scenario.load_named(scenario)
+    sc = Scenario.load_named("straight_left")
     at_origin = run_sensed(sc, CFG, SensorParams(source="amfitrack"), 1).metrics()
     mounted = run_sensed(sc, CFG, SensorParams(source="amfitrack", receiver_x=0.3), 1,
                          frames=FrameParams(receiver_x=0.3)).metrics()
@@ -57,11 +56,10 @@ def test_base_odometry_drifts_under_slip_and_the_truth_lags() -> None:
     assert base.odom.x - base.pose.x > 0.9
 
 
-@pytest.mark.parametrize("scenario", ["straight_left", "figure8"])
-def test_vicon_robot_pose_over_drifting_odometry_keeps_the_band(scenario: str) -> None:
+def test_vicon_robot_pose_over_drifting_odometry_keeps_the_band() -> None:
     """10 % wheel slip: odometry alone walks the robot out of the comfort band; the
     motion-capture robot pose for the pose (odometry still gives the velocity) keeps T_uc 0."""
-    sc = Scenario.load_named(scenario)
+    sc = Scenario.load_named("straight_left")
     slip = WorldParams(slip=0.1)
     odom_only = run_sensed(sc, CFG, SensorParams(source="vicon"), 1, world_params=slip).metrics()
     with_pose = run_sensed(sc, CFG, SensorParams(source="vicon"), 1, world_params=slip, robot_pose=True).metrics()

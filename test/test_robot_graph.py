@@ -307,3 +307,29 @@ def test_integer_for_a_float_parameter_is_taken(tmp_path: Path) -> None:
                                "-p", "rate_hz:=50", "-p", "frames.receiver_x:=0"])
         assert g.spin(START_TIMEOUT, until=lambda: "controller ready" in g.log("controller")), g.log("controller")
         assert "50.0 Hz" in g.log("controller")
+
+
+def _lockstep_run(tmp: Path, source: str, sim: dict[str, Any], controller: dict[str, Any]) -> Any:
+    from accompany_ros.bench.graph import read_bag, run_graph
+    from accompany_ros.core.params import read_ros_params
+
+    if source == "amfitrack":  # the beacon's shipped tracker tuning, as on the robot
+        controller = {**read_ros_params(ROOT / "config" / "amfitrack.yaml", "controller"), **controller}
+    r = run_graph("straight_left", tmp, source=source, domain_id=_domain(), sim=sim, controller=controller)
+    assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values()), r.logs
+    return read_bag(r.bag, CFG).log.metrics()
+
+
+def test_beacon_receiver_at_0_3_m_through_the_nodes(tmp_path: Path) -> None:
+    """The sim's receiver 0.3 m forward on the base, the controller told so by frames.*:
+    accompanying as at the origin (in-process, 0.3 m unaccounted for costs 0.44 m rho RMS)."""
+    m = _lockstep_run(tmp_path, "amfitrack", {"receiver_x": 0.3}, {"frames.receiver_x": 0.3})
+    assert m.converged and m.t_uc == 0.0 and m.collisions == 0, m.to_dict()
+    assert m.e_rms["rho"] < 0.05, m.to_dict()
+
+
+def test_vicon_robot_pose_over_slipping_odometry_through_the_nodes(tmp_path: Path) -> None:
+    """10 % slip: the sim's odometry drifts; the controller takes /robot/pose_truth as the
+    lab's VICON robot pose and the true robot (read from the bag) stays in the band."""
+    m = _lockstep_run(tmp_path, "vicon", {"slip": 0.1}, {"robot_pose_topic": "/robot/pose_truth"})
+    assert m.converged and m.t_uc == 0.0 and m.collisions == 0, m.to_dict()

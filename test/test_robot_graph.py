@@ -322,7 +322,7 @@ def _lockstep_run(tmp: Path, source: str, sim: dict[str, Any], controller: dict[
 
 def test_beacon_receiver_at_0_3_m_through_the_nodes(tmp_path: Path) -> None:
     """The sim's receiver 0.3 m forward on the base, the controller told so by frames.*:
-    accompanying as at the origin (in-process, 0.3 m unaccounted for costs 0.44 m rho RMS)."""
+    accompanying as at the origin (test_robot_path shows the cost of leaving it out)."""
     m = _lockstep_run(tmp_path, "amfitrack", {"receiver_x": 0.3}, {"frames.receiver_x": 0.3})
     assert m.converged and m.t_uc == 0.0 and m.collisions == 0, m.to_dict()
     assert m.e_rms["rho"] < 0.05, m.to_dict()

@@ -16,8 +16,8 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    re-enabled) the velocity box grows linearly over ``resume_ramp`` seconds, from the
    speed of the last published command (0 after a full stop: it starts from rest) to the
    full ``limits``; with the default 2 s, no command of the first second exceeds half
-   of ``v_max`` or ``w_max`` (before, the acceleration limits alone let a re-acquired
-   person, now metres away, pull v to 1.8 m/s and w to 2 rad/s within a second).
+   of ``v_max`` or ``w_max`` (the acceleration limits alone let a re-acquired person,
+   metres away by then, pull the command to the limits within a second).
 3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
    the last published command, so no command spike leaves the node even if the
    controller was reset or produced NaN.

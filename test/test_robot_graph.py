@@ -143,12 +143,14 @@ def _poses(g: Graph, topic: str) -> dict[int, tuple[float, float, float]]:
 
 
 def _commands(g: Graph) -> list[tuple[float, str, float, float]]:
-    """(receive time, frame_id, v, w) of every TwistStamped on /cmd_vel."""
+    """(stamp, frame_id, v, w) of every TwistStamped on /cmd_vel; the stamp is the
+    publisher's clock at its control tick (receive times bunch up on a loaded machine)."""
     from geometry_msgs.msg import TwistStamped
 
     out: list[tuple[float, str, float, float]] = []
     g.node.create_subscription(TwistStamped, "/cmd_vel", lambda m: out.append(
-        (time.monotonic(), m.header.frame_id, m.twist.linear.x, m.twist.angular.z)), _reliable())
+        (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.header.frame_id, m.twist.linear.x, m.twist.angular.z)),
+        _reliable())
     return out
 
 
@@ -256,10 +258,10 @@ def test_disabled_controller_is_silent_teleop_drives_and_reenabled_it_ramps_up(t
     first = np.array([(t - t0, v, w) for t, _, v, w in mine if t - t0 < 1.0])
     assert len(first) > 30  # it drives again
     lim, ramp = CFG.limits, 2.0  # safety.resume_ramp
-    assert np.abs(first[:, 1]).max() <= 0.5 * lim.v_max + 0.05  # no command at the limits in the first second
-    assert np.abs(first[:, 2]).max() <= 0.5 * lim.w_max + 0.05
-    # under the linear ramp (receive times lag the ticks by a few ms: one period of slack)
-    assert np.all(np.abs(first[:, 1]) <= lim.v_max * (first[:, 0] + 0.05) / ramp + 1e-6)
+    assert np.abs(first[:, 1]).max() <= 0.5 * lim.v_max + 0.02  # no command at the limits in the first second
+    assert np.abs(first[:, 2]).max() <= 0.5 * lim.w_max + 0.02
+    # under the linear ramp (the cap of a tick counts that tick's period: one period of slack)
+    assert np.all(np.abs(first[:, 1]) <= lim.v_max * (first[:, 0] + 2.0 / CFG.rate_hz) / ramp + 1e-6)
     assert mine[0][2] == pytest.approx(0.0, abs=0.05)  # from rest
 
 

@@ -104,7 +104,7 @@ class SafetyLimiter:
         if self.p.resume_ramp <= 0.0:
             return
         pv, pw = self.limiter.prev or (0.0, 0.0)
-        self._ramp = (0.0, abs(pv), abs(pw))
+        self._ramp = (-1.0, abs(pv), abs(pw))  # t < 0: not started; its first step is t = 0
 
     @property
     def ramping(self) -> bool:
@@ -114,13 +114,16 @@ class SafetyLimiter:
         if self._ramp is None:
             return v, w
         t, v0, w0 = self._ramp
+        # the ramp's clock starts at its first step: dt before it (a late tick after an
+        # enable call) is no time spent ramping
+        t = 0.0 if t < 0.0 else t + dt
         s = min(t / self.p.resume_ramp, 1.0)
         lim = self.limits
         v_cap = v0 + s * (max(lim.v_max, -lim.v_min) - v0)
         w_cap = w0 + s * (lim.w_max - w0)
         v = min(max(v, -v_cap), v_cap)
         w = min(max(w, -w_cap), w_cap)
-        self._ramp = None if s >= 1.0 else (t + dt, v0, w0)
+        self._ramp = None if s >= 1.0 else (t, v0, w0)
         return v, w
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,

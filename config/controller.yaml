@@ -56,7 +56,7 @@ controller:
       d_s: 1.5  # m, spring rest length, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the spring force on v
       k_w: 4.0  # rad/m, share of the spring force on w
-    safety:  # the safety limiter after the control law (accompany_ros/safety.py)
+    safety:  # the safety limiter after the control law (runtime/safety.py); safety.* and limits.* are read-only at run time
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)
       person_min: 0.45  # m, hard minimum robot-person distance, centre to centre
       obstacle_min: 0.05  # m, hard minimum obstacle clearance, edge to edge
@@ -64,3 +64,5 @@ controller:
       decel: 1.5  # m/s^2, deceleration the stop is planned with (capped by limits.a_max)
       reaction_time: 0.15  # s, delay before braking takes effect (control period + base lag)
       person_motion: true  # count a person walking toward the robot against the stopping budget
+      emergency_decel: 1.0  # m/s^2, the stop path brakes at least this hard, whatever limits.a_max
+      emergency_dw: 3.0  # rad/s^2, the stop path stops turning at least this hard, whatever limits.dw_max

@@ -86,6 +86,10 @@ class InnerLoopParams:
     feedforward: bool = param(True, "add the reference's own velocity to the PD output")
 
 
+#: smallest admissible acceleration limit (m/s^2 or rad/s^2): a limit of 0 freezes the command
+MIN_ACCEL = 0.1
+
+
 @dataclasses.dataclass(frozen=True)
 class LimitParams:
     """Command limits for a 40 kg indoor base. NaN switches an acceleration limit off."""
@@ -93,8 +97,10 @@ class LimitParams:
     v_max: float = param(2.0, "maximum forward speed", "m/s", 0.0, 5.0)
     v_min: float = param(0.0, "minimum (reverse) speed; 0 = never reverse beside a person", "m/s", -5.0, 0.0)
     w_max: float = param(2.0, "maximum |angular speed|", "rad/s", 0.0, 10.0)
-    a_max: float = param(2.0, "maximum |linear acceleration| (limiter on)", "m/s^2", 0.0, 50.0)
-    dw_max: float = param(8.0, "maximum |angular acceleration| (limiter on)", "rad/s^2", 0.0, 100.0)
+    # a_max and dw_max also bound how fast a command may fall: 0 would hold the last
+    # command forever (the robot could never brake), so both must be > 0
+    a_max: float = param(2.0, "maximum |linear acceleration| (limiter on)", "m/s^2", MIN_ACCEL, 50.0)
+    dw_max: float = param(8.0, "maximum |angular acceleration| (limiter on)", "rad/s^2", MIN_ACCEL, 100.0)
     accel_limit: bool = param(True, "apply the acceleration limits to the command")
 
 
@@ -168,6 +174,28 @@ class ControllerConfig:
             )
         if self.limits.v_min > self.limits.v_max:
             raise ParameterError("limits.v_min must not exceed limits.v_max")
+        floor = self.min_rate_hz()
+        if self.rate_hz <= floor:
+            raise ParameterError(f"rate_hz ({self.rate_hz} Hz) must be above {floor:.2f} Hz, where the admittance "
+                                 "update (semi-implicit Euler) becomes unstable")
+
+    def min_rate_hz(self) -> float:
+        """The control rate below which the admittance filter's update diverges.
+
+        :func:`accompany_ros.core.admittance.stable_step` is the exact bound of the
+        semi-implicit Euler update of m x'' + b x' + k x = F; inside rho_d the force adds
+        its own stiffness (its steepest slope, sampled on rho in [0, rho_d]) to k on x and
+        y. The floor is the inverse of the smaller of the x/y and th bounds. It is a
+        stability floor, not a performance target: tracking gets worse well above it."""
+        from accompany_ros.core.admittance import stable_step  # admittance imports this module
+        from accompany_ros.core.force import force_magnitude
+
+        a, h = self.admittance, 1e-4
+        rhos = [self.rho_d * i / 200.0 for i in range(200)]
+        slope = max(abs(force_magnitude(r + h, self.rho_d, a.gamma, a.n) - force_magnitude(r, self.rho_d, a.gamma, a.n)) / h
+                    for r in rhos)
+        t_max = min(stable_step(a.m_xy, a.b_xy, a.k_xy + slope), stable_step(a.m_th, a.b_th, a.k_th))
+        return 0.0 if math.isinf(t_max) else 1.0 / t_max
 
 
 @dataclasses.dataclass(frozen=True)

@@ -143,6 +143,7 @@ class PersonEstimator:
         self.turn_rate = 0.0
         self.rejected_in_row = 0
         self.rejected = 0
+        self.restarts = 0  # tracks restarted at a new position after reinit_after rejections
         self._moving = False
         self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
         self.turn: TurnTracker | None = None
@@ -204,6 +205,7 @@ class PersonEstimator:
             self.rejected_in_row += 1
             if self.rejected_in_row >= self.p.reinit_after:
                 self._start(t, x, y)
+                self.restarts += 1
                 return True
             return False
         self.rejected_in_row = 0

@@ -16,6 +16,13 @@ otherwise the stop ramp brakes the last command; either command then passes the
 :class:`SafetyLimiter` (person and obstacle clearance, velocity and acceleration limits).
 No ROS here: the node converts messages and the clock, the in-process runner calls the
 same methods with sim time.
+
+Nothing poisons the chain for good: positions beyond ``max_coord`` (x = 1e300 is finite)
+are refused before they reach the estimator, the obstacle list or the controller; a track
+the estimator restarts elsewhere restarts the controller too; a control step whose output
+is not finite restarts the controller and is reported as ``recovering``, never as
+``accompanying`` with a zero command. Obstacles are capped at ``max_obstacles``, nearest
+edge first, so a flood of centres costs bounded work per step.
 """
 
 from __future__ import annotations
@@ -33,7 +40,17 @@ from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
-from accompany_ros.runtime.supervisor import Decision, OdomHistory, StampGate, State, Supervisor, SupervisorParams
+from accompany_ros.runtime.supervisor import (
+    Decision,
+    OdomHistory,
+    StampGate,
+    State,
+    Supervisor,
+    SupervisorParams,
+)
+
+#: the robot moves this far before the kept nearest obstacles are chosen again (m)
+RESELECT_DISTANCE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,36 +76,76 @@ class Pipeline:
         self.estimator = PersonEstimator(estimator or EstimatorParams())
         self.safety = SafetyLimiter(safety or SafetyParams(), cfg.limits, cfg.robot_radius)
         self.ctrl = AccompanyController(cfg)
-        self.person_gate = StampGate(sup_p.max_future)
-        self.odom_gate = StampGate(sup_p.max_future)
+        self.person_gate = StampGate(sup_p.max_future, sup_p.reseed_after)
+        self.odom_gate = StampGate(sup_p.max_future, sup_p.reseed_after)
         self.history = OdomHistory()
         self.robot: Pose | None = None
         self.robot_vel = (0.0, 0.0)
         self.t_odom: float | None = None
         self.t_person: float | None = None
-        self.obstacles: NDArray[np.float64] = NO_OBSTACLES
+        self.obstacles: NDArray[np.float64] = NO_OBSTACLES  # the kept ones (at most max_obstacles)
+        self._all_obstacles: NDArray[np.float64] = NO_OBSTACLES
+        self._selected_at: tuple[float, float] | None = None  # robot position of the last choice
         self.rejects: collections.Counter[str] = collections.Counter()  # "<input>_<reason>"
+        self.reseeds: collections.Counter[str] = collections.Counter()  # "<input>_<why>"
         self.last_tick: float | None = None
         self.last_out: ControlOutput | None = None
+        self._restart_ctrl = False  # the person track restarted elsewhere
+        self._odom_jumps: list[tuple[float, float]] = []  # consecutive refused jumps, (x, y)
 
     # --- inputs ------------------------------------------------------------------------
     def _refuse(self, what: str, reason: str) -> str:
         self.rejects[f"{what}_{reason}"] += 1
         return reason
 
+    def _absurd(self, *xy: float) -> bool:
+        return any(abs(c) > self.sup.p.max_coord for c in xy)
+
     def on_odom(self, stamp: float, pose: Pose, v: float, w: float, now: float) -> str | None:
         """The robot pose and velocity at ``stamp``; the refusal reason, or None if taken."""
-        reason = self.odom_gate.check(stamp, now, (pose.x, pose.y, pose.th, v, w))
-        if reason is None and self.robot is not None and \
-                math.hypot(pose.x - self.robot.x, pose.y - self.robot.y) > self.sup.p.odom_jump:
-            reason = "jump"
+        p = self.sup.p
+        values = (pose.x, pose.y, pose.th, v, w)
+        if all(math.isfinite(c) for c in values) and \
+                (self._absurd(pose.x, pose.y) or max(abs(v), abs(w)) > p.max_odom_rate):
+            return self._refuse("odom", "absurd")
+        reason = self.odom_gate.check(stamp, now, values)
+        if self.odom_gate.reseeded:
+            self._reseed_odom("clock_back")
+        elif reason is None and self.robot is not None and \
+                math.hypot(pose.x - self.robot.x, pose.y - self.robot.y) > p.odom_jump:
+            reason = self._odom_jump(stamp, pose)
         if reason is not None:
             return self._refuse("odom", reason)
+        self._odom_jumps.clear()
         self.robot = pose
         self.robot_vel = (v, w)
         self.t_odom = stamp
         self.history.add(stamp, pose, v, w)
         return None
+
+    def _odom_jump(self, stamp: float, pose: Pose) -> str | None:
+        """A jump is refused, unless odometry was silent longer than ``odom_timeout`` (the
+        base rolled on meanwhile) or ``reseed_after`` jumps in a row agree with each other
+        (the odometry was reset): then the stream is taken from here."""
+        p = self.sup.p
+        if self.t_odom is not None and stamp - self.t_odom > p.odom_timeout:
+            self._reseed_odom("gap")
+            return None
+        if self._odom_jumps and math.hypot(pose.x - self._odom_jumps[-1][0],
+                                           pose.y - self._odom_jumps[-1][1]) > p.odom_jump:
+            self._odom_jumps.clear()  # not one stream: start counting again
+        self._odom_jumps.append((pose.x, pose.y))
+        if len(self._odom_jumps) >= p.reseed_after:
+            self._reseed_odom("consistent")
+            return None
+        # the gate took the stamp; a refused jump must not block the next sample's stamp
+        return "jump"
+
+    def _reseed_odom(self, why: str) -> None:
+        self.reseeds[f"odom_{why}"] += 1
+        self.history.clear()
+        self._odom_jumps.clear()
+        self._restart_ctrl = True
 
     def robot_at(self, stamp: float) -> Pose | None:
         """The robot pose at ``stamp`` from the odometry history (None outside it)."""
@@ -96,7 +153,12 @@ class Pipeline:
 
     def on_person(self, stamp: float, x: float, y: float, in_robot_frame: bool, now: float) -> str | None:
         """A person position at ``stamp``, in the robot frame or in odom; the refusal reason, or None."""
+        if math.isfinite(x) and math.isfinite(y) and self._absurd(x, y):
+            return self._refuse("person", "absurd")
         reason = self.person_gate.check(stamp, now, (x, y))
+        if self.person_gate.reseeded:
+            self.reseeds["person_clock_back"] += 1
+            self.estimator.reset()
         if reason is not None:
             return self._refuse("person", reason)
         if in_robot_frame:
@@ -112,15 +174,43 @@ class Pipeline:
             if self.robot is None:
                 return self._refuse("person", "no_odom_at_stamp")
             self.estimator.reset(initial_heading=self.robot.th)
+        restarts = self.estimator.restarts
         if not self.estimator.update(stamp, x, y):
             return self._refuse("person", "jump")
+        if self.estimator.restarts != restarts:
+            # the track restarted elsewhere: a controller still integrating toward the
+            # old place would need seconds to let go of it
+            self.reseeds["person_track"] += 1
+            self._restart_ctrl = True
         self.t_person = stamp
         return None
 
     def set_obstacles(self, obstacles: NDArray[np.float64]) -> None:
-        """Obstacles in odom, rows (x, y, radius); rows with a non-finite value are dropped."""
+        """Obstacles in odom, rows (x, y, radius); rows with a non-finite or absurd value
+        (beyond ``max_coord``, negative radius) are dropped and counted, and at most
+        ``max_obstacles`` are kept, nearest edge first."""
         arr = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-        self.obstacles = arr[np.isfinite(arr).all(axis=1)]
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(arr).all(axis=1)
+            ok &= (np.abs(arr[:, :2]) <= self.sup.p.max_coord).all(axis=1) & (arr[:, 2] >= 0.0) \
+                & (arr[:, 2] <= self.sup.p.max_coord)
+        dropped = len(arr) - int(ok.sum())
+        if dropped:
+            self.rejects["obstacles_absurd"] += dropped
+        self._all_obstacles = arr[ok]
+        self._select_obstacles()
+
+    def _select_obstacles(self) -> None:
+        arr, cap = self._all_obstacles, self.sup.p.max_obstacles
+        if len(arr) <= cap or self.robot is None:
+            self.obstacles = arr[:cap]
+            self._selected_at = None
+            return
+        rx, ry = self.robot.x, self.robot.y
+        edge = np.hypot(arr[:, 0] - rx, arr[:, 1] - ry) - arr[:, 2]
+        keep = np.sort(np.argpartition(edge, cap - 1)[:cap])
+        self.obstacles = arr[keep]
+        self._selected_at = (rx, ry)
 
     # --- control step ----------------------------------------------------------------------
     def person(self, now: float) -> PersonState | None:
@@ -130,30 +220,53 @@ class Pipeline:
         """One control step at clock time ``now``."""
         dt = 1.0 / self.cfg.rate_hz if self.last_tick is None else max(now - self.last_tick, 0.0)
         if self.last_tick is not None and now < self.last_tick:  # clock went back (bag loop, sim restart)
+            # every stamp kept is now in the future: start the inputs over
             self.ctrl.reset()
+            self.person_gate.reset()
+            self.odom_gate.reset()
+            self.history.clear()
+            self.estimator.reset()
+            self.robot = self.t_odom = self.t_person = None
+            self.reseeds["clock_back"] += 1
         self.last_tick = now
+        self._reselect_if_moved()
         dec: Decision = self.sup.tick(now, self.t_person, self.t_odom)
         robot = None if self.robot is None else (self.history.at(now) or self.robot)
         person = self.person(now)
         out = None
-        if dec.run and robot is not None and person is not None:
-            if dec.reset:
+        changed = dec.changed
+        if dec.run:
+            if dec.reset or self._restart_ctrl:
                 self.ctrl.reset()
-            out = self.ctrl.step(now, robot, self.robot_vel, person, self.obstacles)
+                self._restart_ctrl = False
+            if robot is not None and person is not None:
+                out = self.ctrl.step(now, robot, self.robot_vel, person, self.obstacles)
+            if out is not None and not (math.isfinite(out.v) and math.isfinite(out.w)):
+                self.rejects["controller_non_finite"] += 1
+                out = None
+            if out is None:
+                changed = self.sup.recovering() or changed
+        if out is not None:
             v, w = out.v, out.w
         else:
-            v, w = self.sup.stop_command(dt)
+            p = self.safety.p
+            v, w = self.sup.stop_command(dt, (p.emergency_decel, p.emergency_dw))
         # every command, the stop ramp's too, passes the safety limiter (it only lowers |v|)
         if robot is None:
-            v, w = self.safety.limiter(v, w, dt)
+            v, w = self.safety.limit(v, w, dt, braking=out is None)
         else:
-            v, w = self.safety(v, w, dt, robot, person, self.obstacles)
+            v, w = self.safety(v, w, dt, robot, person, self.obstacles, braking=out is None)
         self.sup.published(v, w)
-        changed = dec.changed
         if out is not None:
             self.last_out = out
             changed = self.sup.set_avoiding(out.avoiding, now) or changed
         return Command(v, w, self.sup.state, changed, out, out is None)
+
+    def _reselect_if_moved(self) -> None:
+        if self._selected_at is None or self.robot is None:
+            return
+        if math.hypot(self.robot.x - self._selected_at[0], self.robot.y - self._selected_at[1]) > RESELECT_DISTANCE:
+            self._select_obstacles()
 
     # --- run-time reconfiguration ---------------------------------------------------------------
     def reconfigure(self, cfg: ControllerConfig, supervisor: SupervisorParams, estimator: EstimatorParams,
@@ -164,6 +277,7 @@ class Pipeline:
         self.ctrl = AccompanyController(cfg)
         self.sup.p, self.sup.limits = supervisor, cfg.limits
         self.person_gate.max_future = self.odom_gate.max_future = supervisor.max_future
+        self.person_gate.reseed_after = self.odom_gate.reseed_after = supervisor.reseed_after
         self.estimator.p = estimator
         prev = self.safety.limiter.prev
         self.safety = SafetyLimiter(safety, cfg.limits, cfg.robot_radius)

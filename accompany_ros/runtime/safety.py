@@ -13,7 +13,13 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    the direction of motion do not limit it.
 2. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
    the last published command, so no command spike leaves the node even if the
-   controller was reset or produced NaN.
+   controller was reset or produced NaN. On the stop path (``braking``) the deceleration
+   allowed toward zero is at least ``emergency_decel``/``emergency_dw``, so a small
+   ``limits.a_max`` can slow an ordinary command but never a stop.
+
+All of ``safety.*`` (and ``limits.*``) are read-only once the node runs: they are set at
+start from the params file, and a peer on the network cannot switch them off or loosen
+them (``set_parameters`` is refused as read-only).
 
 Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
 obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
@@ -46,6 +52,10 @@ class SafetyParams:
     decel: float = param(1.5, "deceleration the stop is planned with (capped by limits.a_max)", "m/s^2", 0.05, 50.0)
     reaction_time: float = param(0.15, "delay before braking takes effect (control period + base lag)", "s", 0.0, 2.0)
     person_motion: bool = param(True, "count a person walking toward the robot against the stopping budget")
+    emergency_decel: float = param(1.0, "the stop path brakes at least this hard, whatever limits.a_max", "m/s^2",
+                                   0.1, 50.0)
+    emergency_dw: float = param(3.0, "the stop path stops turning at least this hard, whatever limits.dw_max",
+                                "rad/s^2", 0.1, 100.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +85,8 @@ class SafetyLimiter:
         self.limits = limits
         self.robot_radius = robot_radius
         self.limiter = Limiter(limits, accel_limit=True)
+        self._brake_limits = dataclasses.replace(limits, a_max=max(limits.a_max, params.emergency_decel),
+                                                 dw_max=max(limits.dw_max, params.emergency_dw))
         self.limiter.reset(0.0, 0.0)  # a base starts at rest; the node resets to the measured velocity
         self.status = SafetyStatus(math.inf, "", math.inf, math.inf, False)
         self.scaled_steps = 0
@@ -88,8 +100,19 @@ class SafetyLimiter:
         """Start the acceleration limit from (v, w), e.g. the measured velocity at start."""
         self.limiter.reset(v, w)
 
+    def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:
+        """The velocity and acceleration limits alone (no robot pose to judge clearance by)."""
+        if not braking:
+            return self.limiter(v, w, dt)
+        # the stop ramp only lowers |v| and |w|: the raised limits only let it fall faster
+        self.limiter.p = self._brake_limits
+        try:
+            return self.limiter(v, w, dt)
+        finally:
+            self.limiter.p = self.limits
+
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
-                 obstacles: NDArray[np.float64] = NO_OBSTACLES) -> tuple[float, float]:
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False) -> tuple[float, float]:
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
@@ -98,7 +121,7 @@ class SafetyLimiter:
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
-        return self.limiter(v, w, dt)
+        return self.limit(v, w, dt, braking)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
                    obstacles: NDArray[np.float64]) -> float:

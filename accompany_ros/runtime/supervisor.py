@@ -7,11 +7,23 @@ States::
     avoiding      as accompanying, with an obstacle term active (or within ``avoid_hold`` of it)
     person_lost   no valid person pose for ``person_timeout``: brake to a stop, hold
     odom_lost     no odometry for ``odom_timeout``: brake to a stop, hold
+    recovering    inputs fresh, but the control law gave no usable command (non-finite):
+                  brake for this step, restart the controller from the robot's state on
+                  the next one. "accompanying" is never reported for a zero command
+                  that comes from missing or unusable data.
 
 A command is computed from inputs only while both are fresh; otherwise the node publishes
 the stop ramp, which decelerates the last command within the acceleration limits. When
 the inputs come back the controller is re-initialised from the robot's state (``reset``),
 so the command resumes from the robot's actual (near zero) velocity without a jump.
+
+No gate locks an input out for good. A :class:`StampGate` that refused ``reseed_after``
+samples in a row, out of order but increasing among themselves (a source that restarted
+its clock), takes that stream as the new one; the pipeline's odometry jump gate re-seeds
+after a gap longer than ``odom_timeout`` (the base rolled on while its odometry was
+silent) or after ``reseed_after`` consecutive jumps that agree with each other (an
+odometry reset). Each re-seed is counted and logged. Staleness is a watchdog, not a
+gate: fresh data ends ``person_lost``/``odom_lost`` at once.
 """
 
 from __future__ import annotations
@@ -34,6 +46,11 @@ class State(str, enum.Enum):
     AVOIDING = "avoiding"
     PERSON_LOST = "person_lost"
     ODOM_LOST = "odom_lost"
+    RECOVERING = "recovering"
+
+
+#: states in which the control law's command is published
+RUNNING = (State.ACCOMPANYING, State.AVOIDING)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,23 +64,56 @@ class SupervisorParams:
     stop_a: float = param(1.0, "deceleration of the stop ramp (capped by limits.a_max)", "m/s^2", 0.01, 50.0)
     stop_dw: float = param(3.0, "angular deceleration of the stop ramp (capped by limits.dw_max)", "rad/s^2", 0.01, 100.0)
     avoid_hold: float = param(0.5, "stay 'avoiding' this long after the obstacle term let go", "s", 0.0, 10.0)
+    reseed_after: int = param(10, "consecutive refusals from a self-consistent stream (stamps going back, "
+                              "odometry jumped) after which it is taken as the new stream", "", 2, 10000)
+    max_coord: float = param(1.0e4, "refuse positions further than this from the odom origin (a broken or "
+                             "hostile value, not a place)", "m", 1.0, 1.0e7)
+    max_odom_rate: float = param(20.0, "refuse odometry velocities above this (m/s and rad/s)", "", 0.1, 1000.0)
+    max_obstacles: int = param(64, "obstacles kept per update, nearest edge first (bounds the work per step)",
+                               "", 1, 10000)
+    clock_timeout: float = param(1.0, "wall time without a control step (a stopped /clock under use_sim_time) "
+                                 "before one zero command and a diagnostics error", "s", 0.05, 60.0)
 
 
 #: reasons an input is refused; each is counted in diagnostics
-REASONS = ("non_finite", "future", "out_of_order", "duplicate", "frame", "jump", "no_odom_at_stamp")
+REASONS = ("non_finite", "absurd", "quaternion", "future", "out_of_order", "duplicate", "frame", "jump",
+           "no_odom_at_stamp")
+#: a quaternion whose norm is further than this from 1 is refused, a nearer one normalised
+QUATERNION_TOLERANCE = 0.1
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float | None:
+    """Yaw of a quaternion, normalised first; None for a non-finite one, a zero one or one
+    whose norm is off by more than QUATERNION_TOLERANCE (a broken driver: its direction
+    is no evidence of the heading). A zero quaternion read as-is gave yaw 0 at any pose."""
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not math.isfinite(n) or abs(n - 1.0) > QUATERNION_TOLERANCE:
+        return None
+    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
 class StampGate:
-    """Refuses non-finite values and stamps from the future, going backwards or repeated."""
+    """Refuses non-finite values and stamps from the future, going backwards or repeated.
 
-    def __init__(self, max_future: float) -> None:
+    ``reseed_after`` refusals in a row for going back (or repeating), whose stamps still
+    increase among themselves, are a source that restarted its clock, not a fault: the
+    gate takes that stream (``reseeded`` is set for the caller, ``reseeds`` counts)."""
+
+    def __init__(self, max_future: float, reseed_after: int = 10) -> None:
         self.max_future = max_future
+        self.reseed_after = reseed_after
         self.last: float | None = None
         self.rejects: collections.Counter[str] = collections.Counter()
+        self.reseeds = 0
+        self.reseeded = False  # the last accepted sample re-seeded the gate
+        self._behind = 0  # consecutive samples behind ``last``, increasing among themselves
+        self._behind_last: float | None = None
 
     def check(self, stamp: float, now: float, values: Iterable[float] = ()) -> str | None:
         """The reason to refuse the sample, or None (and the sample's stamp is taken)."""
         reason: str | None = None
+        self.reseeded = False
         if not math.isfinite(stamp) or not all(math.isfinite(v) for v in values):
             reason = "non_finite"
         elif stamp > now + self.max_future:
@@ -72,14 +122,49 @@ class StampGate:
             reason = "duplicate"
         elif self.last is not None and stamp < self.last:
             reason = "out_of_order"
+        if reason in ("duplicate", "out_of_order"):
+            consistent = self._behind_last is not None and stamp > self._behind_last
+            self._behind = self._behind + 1 if consistent else 1
+            self._behind_last = stamp
+            if self._behind >= self.reseed_after:
+                reason = None
+                self.reseeded = True
+                self.reseeds += 1
         if reason is None:
             self.last = stamp
+            self._behind, self._behind_last = 0, None
         else:
             self.rejects[reason] += 1
         return reason
 
     def reset(self) -> None:
         self.last = None
+        self._behind, self._behind_last = 0, None
+
+
+class ClockWatchdog:
+    """Wall time since the last control step: a ROS timer on a /clock that stopped never
+    fires, so a wall-time check must notice. Fires once per stall."""
+
+    def __init__(self, timeout: float) -> None:
+        self.timeout = timeout
+        self.last: float | None = None
+        self.stalled = False
+        self.stalls = 0
+
+    def tick(self, wall: float) -> bool:
+        """A control step ran at wall time ``wall``; True if it ends a stall."""
+        ended = self.stalled
+        self.last, self.stalled = wall, False
+        return ended
+
+    def check(self, wall: float) -> bool:
+        """True once when no step ran for ``timeout``."""
+        if self.last is None or self.stalled or wall - self.last <= self.timeout:
+            return False
+        self.stalled = True
+        self.stalls += 1
+        return True
 
 
 class OdomHistory:
@@ -154,9 +239,9 @@ class Supervisor:
             state = State.PERSON_LOST
         else:
             # running: avoiding or not is refined after the step (set_avoiding)
-            state = prev if prev in (State.ACCOMPANYING, State.AVOIDING) else State.ACCOMPANYING
-        run = state in (State.ACCOMPANYING, State.AVOIDING)
-        if not run and prev in (State.ACCOMPANYING, State.AVOIDING):
+            state = prev if prev in RUNNING else State.ACCOMPANYING
+        run = state in RUNNING
+        if not run and prev in RUNNING:
             self._need_reset = True
         reset = run and self._need_reset
         if reset:
@@ -164,12 +249,20 @@ class Supervisor:
         self.state = state
         return Decision(state, run, reset, state != prev)
 
+    def recovering(self) -> bool:
+        """This running step produced no usable command: report it, restart the controller
+        on the next step. True if the state changed."""
+        changed = self.state != State.RECOVERING
+        self.state = State.RECOVERING
+        self._need_reset = True
+        return changed
+
     def set_avoiding(self, avoiding: bool, now: float) -> bool:
         """Refine a running state after the step; True if the state changed. The
         avoidance term switches on and off from cycle to cycle while the robot's heading
         grazes an obstacle's edge; "avoiding" is left only after ``avoid_hold`` without
         it, so a pass is one state change (and one log line), not one per cycle."""
-        if self.state not in (State.ACCOMPANYING, State.AVOIDING):
+        if self.state not in RUNNING:
             return False
         if avoiding:
             self._t_avoid = now
@@ -179,10 +272,11 @@ class Supervisor:
         self.state = new
         return changed
 
-    def stop_command(self, dt: float) -> tuple[float, float]:
-        """One step of the stop ramp from the last published command."""
-        a = _cap(self.p.stop_a, self.limits.a_max)
-        dw = _cap(self.p.stop_dw, self.limits.dw_max)
+    def stop_command(self, dt: float, floor: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
+        """One step of the stop ramp from the last published command, braking at least
+        at ``floor`` (the emergency deceleration, linear and angular) whatever the limits."""
+        a = max(_cap(self.p.stop_a, self.limits.a_max), floor[0])
+        dw = max(_cap(self.p.stop_dw, self.limits.dw_max), floor[1])
         v, w = self.cmd
         v = math.copysign(max(abs(v) - a * dt, 0.0), v)
         w = math.copysign(max(abs(w) - dw * dt, 0.0), w)

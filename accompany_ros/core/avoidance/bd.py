@@ -29,6 +29,12 @@ passing beside; phi near pi would even command 49 rad/s):
   robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
 
 BD2 is the same term with the inner loop's heading compensation sigma switched off.
+
+Bounded cost: only the MAX_ACTIVE nearest obstacles within d_s are considered each step
+(found with one vectorised pass). Side lookups compare each against the remembered sides,
+so without the bound a crowd of near obstacles cost O(N^2) Python work per step; the
+farther ones of a crowd hardly change the steering the nearest ones give. With at most
+MAX_ACTIVE obstacles in range the term is exactly the unbounded one.
 """
 
 from __future__ import annotations
@@ -52,6 +58,8 @@ SAME_OBSTACLE = 0.5
 #: how far ahead the pair's paths are predicted to choose a side, s
 PREDICT_HORIZON = 3.0
 PREDICT_STEP = 0.1  # s
+#: obstacles within d_s considered per step, nearest edge first
+MAX_ACTIVE = 16
 
 LEFT, RIGHT = 1, -1
 
@@ -121,6 +129,7 @@ class BDAvoider:
         p = self.p
         w = 0.0
         active: list[tuple[float, float, int, float, float]] = []
+        obstacles = self._nearest(robot, obstacles, robot_radius)
         for (ox, oy, r), (d, phi, _, _) in zip(obstacles, relative(robot, obstacles, robot_radius), strict=True):
             if d > p.d_s:
                 continue
@@ -135,6 +144,18 @@ class BDAvoider:
             w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
         self._sides = active
         return 0.0, w
+
+    def _nearest(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
+        """The rows that may be within d_s, at most MAX_ACTIVE of them (nearest edge
+        first), in their original order; the exact test stays in the loop."""
+        if len(obstacles) <= MAX_ACTIVE:
+            return obstacles
+        arr = np.asarray(obstacles, dtype=float)
+        d = np.hypot(arr[:, 0] - robot.x, arr[:, 1] - robot.y) - arr[:, 2] - robot_radius
+        near = np.flatnonzero(d <= self.p.d_s + 1e-9)
+        if len(near) > MAX_ACTIVE:
+            near = np.sort(near[np.argpartition(d[near], MAX_ACTIVE - 1)[:MAX_ACTIVE]])
+        return arr[near]
 
     def sides(self, obstacles: NDArray[np.float64]) -> dict[int, tuple[float, float]]:
         """World unit vector toward the committed passing side per obstacle row."""

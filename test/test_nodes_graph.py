@@ -10,14 +10,13 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from accompany_ros.bench.graph import GraphBag, GraphRun, read_bag, run_graph
+from accompany_ros.bench.graph import GraphBag, GraphRun, pick_domain, read_bag, run_graph
 from accompany_ros.core.metrics import COMFORT_BAND, errors
 from accompany_ros.core.params import ControllerConfig, config_dir, read_ros_params
 from accompany_ros.core.trajectory import Trajectory
@@ -35,7 +34,7 @@ TOL_T_UC = 0.5
 
 
 def domain_id() -> int:
-    return 1 + (os.getpid() * 7 + next(_ids)) % 200
+    return pick_domain(next(_ids))
 
 
 #: AmfiTrack's range-dependent noise needs a smoother person track than VICON: the shipped overlay

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from accompany_ros.bench.graph import read_bag, run_graph
+from accompany_ros.bench.graph import pick_domain, read_bag, run_graph
 from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.params import ControllerConfig, config_dir
 from accompany_ros.runtime.safety import SafetyParams
@@ -30,7 +30,7 @@ _n = iter(range(1000))
 
 
 def _domain() -> int:
-    return 1 + (os.getpid() * 11 + 97 + next(_n)) % 200
+    return pick_domain(next(_n))
 
 
 def _cmd_stream(bag: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -38,13 +38,38 @@ def bin_dir() -> Path:
     return Path(sys.executable).parent
 
 
+def pick_domain(k: int) -> int:
+    """A ROS domain id for this process's k-th private graph: from ``ACCOMPANY_DOMAINS``
+    ("150-169") when set, so that people sharing a machine stay apart, otherwise 1-200
+    spread by the pid."""
+    lo, hi = 1, 200
+    spec = os.environ.get("ACCOMPANY_DOMAINS", "")
+    if spec:
+        try:
+            a, _, b = spec.partition("-")
+            lo, hi = int(a), int(b or a)
+        except ValueError as err:
+            raise GraphError(f"ACCOMPANY_DOMAINS: expected lo-hi, got {spec!r}") from err
+    return lo + (os.getpid() * 7 + k) % (hi - lo + 1)
+
+
+def localhost_profile() -> Path:
+    """The Fast DDS profile that binds every participant to loopback (and shared memory)."""
+    return config_dir() / "fastdds_localhost.xml"
+
+
 def graph_env(domain_id: int | None = None) -> dict[str, str]:
-    """Environment for a private graph: own domain id, discovery on localhost only."""
+    """Environment for a private graph: own domain id, discovery on localhost only, and
+    DDS sockets bound to loopback only (``config/fastdds_localhost.xml``; Fast DDS 2.x
+    reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE)."""
     env = dict(os.environ)
     if domain_id is None:
         domain_id = int(env["ROS_DOMAIN_ID"]) if env.get("ROS_DOMAIN_ID") else random.randint(1, 200)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    profile = str(localhost_profile())
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
+    env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", profile)
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     env["PYTHONUNBUFFERED"] = "1"
     return env
@@ -124,9 +149,10 @@ class GraphBag:
     states: list[tuple[float, str]]
 
 
-def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
-    """Robot from /odom, person from /human/pose_truth, command from /cmd_vel, joined on
-    the sim-time stamp of each step (log time for an unstamped Twist)."""
+def read_bag(path: Path, cfg: ControllerConfig, side: str = "left", ns: str = "") -> GraphBag:
+    """Robot from /odom, person from /human/pose_truth, command from /cmd_vel (under the
+    namespace ``ns``, e.g. ``/robot1``), joined on the sim-time stamp of each step (log
+    time for an unstamped Twist)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     odom: dict[int, tuple[float, float, float]] = {}
@@ -140,17 +166,18 @@ def read_bag(path: Path, cfg: ControllerConfig, side: str = "left") -> GraphBag:
             for conn, logtime, raw in reader.messages():
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
                 msg: Any = reader.deserialize(raw, conn.msgtype)
-                if conn.topic == "/odom":
+                topic = conn.topic[len(ns):] if ns and conn.topic.startswith(ns + "/") else conn.topic
+                if topic == "/odom":
                     p, q = msg.pose.pose.position, msg.pose.pose.orientation
                     odom[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-                elif conn.topic == "/human/pose_truth":
+                elif topic == "/human/pose_truth":
                     p, q = msg.pose.position, msg.pose.orientation
                     truth[_ns(msg.header.stamp)] = (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-                elif conn.topic == "/cmd_vel":
+                elif topic == "/cmd_vel":
                     tw = msg.twist if hasattr(msg, "header") else msg
                     # first per step: the zero sent on shutdown repeats the last stamp
                     cmd.setdefault(_ns(msg.header.stamp) if hasattr(msg, "header") else logtime, (tw.linear.x, tw.angular.z))
-                elif conn.topic == "/obstacles" and len(obstacles) == 0:
+                elif topic == "/obstacles" and len(obstacles) == 0:
                     obstacles = np.array([(p.position.x, p.position.y, cfg.obstacle_radius) for p in msg.poses]).reshape(-1, 3)
                 elif conn.topic == "/diagnostics":
                     for st in msg.status:

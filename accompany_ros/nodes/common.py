@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import _thread
 import signal
 import sys
+import threading
 import types
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -46,8 +48,9 @@ def descriptor(spec: Spec, read_only: bool = False) -> ParameterDescriptor:
     return d
 
 
-def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool = False) -> list[str]:
+def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool | tuple[str, ...] = False) -> list[str]:
     """Declare one ROS parameter per leaf of a parameter dataclass; return the names.
+    ``read_only`` is True for all of them or the name prefixes that are (``("limits.",)``).
 
     rclpy enforces ``floating_point_range`` at declaration, so an out-of-range value from
     a params file fails here; the error is turned into one line by :func:`run`.
@@ -57,7 +60,8 @@ def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool 
         name = prefix + spec.name
         default = float(spec.default) if spec.type is float else spec.default
         try:
-            node.declare_parameter(name, default, descriptor(spec, read_only))
+            ro = read_only if isinstance(read_only, bool) else name.startswith(read_only)
+            node.declare_parameter(name, default, descriptor(spec, ro))
         except InvalidParameterValueException as err:
             value = _override(node, name)
             raise StartError(f"parameter {name}: {value} {spec.unit} is outside [{spec.lo}, {spec.hi}]") from err
@@ -98,8 +102,36 @@ def sec_to_stamp(t: float, msg_stamp: Any) -> Any:
     return msg_stamp
 
 
-def _raise_interrupt(signum: int, frame: types.FrameType | None) -> None:
-    raise KeyboardInterrupt
+#: signals that end a node cleanly
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _stop_on_signal(stopping: threading.Event) -> None:
+    """SIGINT/SIGTERM become one KeyboardInterrupt in the main thread, between two Python
+    bytecodes, never inside a C call of rcl or the DDS layer.
+
+    Delivered the usual way a signal interrupts whatever call the thread it lands in is
+    making (``take_message`` then raised RuntimeError: a traceback in about 1 of 90
+    stops). So the main thread blocks both before rclpy.init (the DDS threads it starts
+    inherit the mask) and a watcher thread takes them with sigwait. Threads that existed
+    before (a BLAS pool started at import) still take them with Python's handler, which
+    also runs in the main thread. Only the first signal counts: a second one during the
+    shutdown would cut the final zero command short."""
+
+    def on_signal(signum: int, frame: types.FrameType | None) -> None:
+        if not stopping.is_set():
+            stopping.set()
+            raise KeyboardInterrupt
+
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, on_signal)
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+
+    def watch() -> None:
+        signal.sigwait(STOP_SIGNALS)
+        _thread.interrupt_main(signal.SIGINT)  # runs on_signal in the main thread
+
+    threading.Thread(target=watch, name="stop-signals", daemon=True).start()
 
 
 def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleThreadedExecutor], None] | None = None,
@@ -107,11 +139,13 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
     """The Jazzy main pattern with one-line errors.
 
     rclpy's own signal handlers shut the context down before we could publish a final
-    zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead and ``on_exit``
-    runs while the node can still publish.
+    zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead (see
+    :func:`_stop_on_signal`) and ``on_exit`` runs while the node can still publish. An
+    error raised while stopping is part of the stop, not a bug to report.
     """
+    stopping = threading.Event()
+    _stop_on_signal(stopping)
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
     node: Node | None = None
     code = 0
     try:
@@ -128,16 +162,30 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if not stopping.is_set():
+            raise
     finally:
-        if node is not None:
-            if on_exit is not None:
-                try:
-                    on_exit(node)
-                except Exception as err:  # noqa: BLE001 - shutdown must go on
-                    print(f"{prog}: on shutdown: {err}", file=sys.stderr)
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _shutdown(prog, node, on_exit)
     return code
+
+
+def _shutdown(prog: str, node: Node | None, on_exit: Callable[[Node], None] | None) -> None:
+    """Final zero command, node and context down; a stop signal that lands in here (it
+    arrives once) only skips the step it interrupted."""
+    steps: list[Callable[[], Any]] = []
+    if node is not None:
+        if on_exit is not None:
+            steps.append(lambda: on_exit(node))
+        steps.append(node.destroy_node)
+    steps.append(rclpy.try_shutdown)
+    for step in steps:
+        try:
+            step()
+        except KeyboardInterrupt:
+            pass
+        except Exception as err:  # noqa: BLE001 - shutdown must go on
+            print(f"{prog}: on shutdown: {err}", file=sys.stderr)
 
 
 def message_class(msgtype: str) -> Any:

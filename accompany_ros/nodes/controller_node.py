@@ -5,6 +5,15 @@ odom/world frame, told apart by ``header.frame_id``), odometry and obstacles (Po
 of centres, optionally a LaserScan); runs the core controller on a timer at ``rate_hz``
 from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
 
+Topic names are relative (``human/pose``, ``odom``, ``obstacles``, ``cmd_vel``), so
+``--ros-args -r __ns:=/robot1`` puts a whole robot under a namespace; ``/diagnostics``
+stays absolute, as the ROS convention wants one aggregated stream (the status names the
+node's fully qualified name). ``safety.*`` and ``limits.*`` are read-only after start.
+
+A wall-time watchdog runs beside the control timer: with ``use_sim_time`` a /clock that
+stops also stops the timer, so after ``clock_timeout`` of wall time without a step the
+node publishes one zero command and an error in the diagnostics.
+
 The node only converts messages and reads the clock; everything from the input gates to
 the safety limiter is one :class:`~accompany_ros.runtime.pipeline.Pipeline`, the same
 object the fault sweep and ``accompany run --sensing`` drive.
@@ -23,6 +32,7 @@ from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -31,14 +41,15 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.controller import NO_OBSTACLES
-from accompany_ros.core.geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
+from accompany_ros.core.geometry import quaternion_from_yaw
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
+from accompany_ros.nodes.cdr import CdrError, pose_array_xy
 from accompany_ros.nodes.common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
-from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
+from accompany_ros.runtime.supervisor import REASONS, RUNNING, ClockWatchdog, SupervisorParams, yaw_of
 
 FRAME_MODES = ("auto", "robot", "world")
 #: markers are for people watching: 10 Hz is plenty (Hz)
@@ -47,20 +58,26 @@ DIAG_HZ = 1.0
 #: a scan point cluster breaks where neighbours are further apart than this (m)
 SCAN_CLUSTER_GAP = 0.15
 WARN_THROTTLE = 2.0  # s
+#: obstacles drawn as markers, nearest first (each is a 49-point line strip)
+MARKER_OBSTACLES = 16
+#: centres decoded from one PoseArray at most (the pipeline keeps max_obstacles of them)
+MAX_CENTRES = 200_000
+#: parameters a peer may not change once the node runs (prefixes)
+READ_ONLY = ("limits.", "safety.")
 
 
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller")
-        self.cfg_names = declare_specs(self, ControllerConfig)
+        self.cfg_names = declare_specs(self, ControllerConfig, read_only=READ_ONLY)
         self.sup_names = declare_specs(self, SupervisorParams)
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
-        self.safety_names = declare_specs(self, SafetyParams, "safety.")
-        person_topic = declare(self, "person_topic", "/human/pose", "person pose topic (PoseStamped)")
-        odom_topic = declare(self, "odom_topic", "/odom", "odometry topic (Odometry)")
-        obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres (PoseArray)")
+        self.safety_names = declare_specs(self, SafetyParams, "safety.", read_only=True)
+        person_topic = declare(self, "person_topic", "human/pose", "person pose topic (PoseStamped)")
+        odom_topic = declare(self, "odom_topic", "odom", "odometry topic (Odometry)")
+        obstacles_topic = declare(self, "obstacles_topic", "obstacles", "obstacle centres (PoseArray)")
         scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source ('' = off)")
-        cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
+        cmd_topic = declare(self, "cmd_vel_topic", "cmd_vel", "velocity command topic")
         self.stamped = bool(declare(self, "cmd_vel_stamped", False, "publish TwistStamped instead of Twist"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
@@ -84,13 +101,17 @@ class ControllerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(PoseStamped, person_topic, self._on_person, qos_profile_sensor_data)
         self.create_subscription(Odometry, odom_topic, self._on_odom, RELIABLE_QOS)
-        self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data)
+        # raw: decoded with numpy in bounded time (nodes/cdr.py), not one object per pose
+        self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data, raw=True)
         if scan_topic:
             self.create_subscription(LaserScan, scan_topic, self._on_scan, qos_profile_sensor_data)
         # registered after the declarations: rclpy runs on-set callbacks while declaring
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.timer = self.create_timer(1.0 / self.cfg.rate_hz, self._tick)
+        self.watchdog = ClockWatchdog(sup_p.clock_timeout)
+        self.create_timer(min(sup_p.clock_timeout / 4.0, 0.1), self._watch,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"controller ready: {self.cfg.method}/{self.cfg.avoidance}, side {self.cfg.side}, "
             f"rho_d {self.cfg.rho_d} m, {self.cfg.rate_hz} Hz, person on {person_topic}")
@@ -120,9 +141,11 @@ class ControllerNode(Node):
             self._reject("frame", "person")
             return
         p = msg.pose.position
+        seeds = sum(self.pipe.reseeds.values())
         reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now())
         if reason is not None:
             self._reject(reason, "person", counted=True)
+        self._note_reseed(seeds)
 
     def _on_odom(self, msg: Odometry) -> None:
         t = stamp_to_sec(msg.header.stamp)
@@ -130,26 +153,38 @@ class ControllerNode(Node):
             self._reject("frame", "odom")
             return
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        if not all(math.isfinite(c) for c in (q.x, q.y, q.z, q.w)):
-            self._reject("non_finite", "odom")
+        yaw = yaw_of(q.x, q.y, q.z, q.w)
+        if yaw is None:
+            self._reject("quaternion", "odom")
             return
-        pose = Pose(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        pose = Pose(p.x, p.y, yaw)
+        seeds = sum(self.pipe.reseeds.values())
         reason = self.pipe.on_odom(t, pose, msg.twist.twist.linear.x, msg.twist.twist.angular.z, self.now())
         if reason is not None:
             self._reject(reason, "odom", counted=True)
+        self._note_reseed(seeds)
 
-    def _on_obstacles(self, msg: PoseArray) -> None:
-        frame = msg.header.frame_id
-        pts = [(p.position.x, p.position.y) for p in msg.poses]
-        if frame == self.base_frame:
-            robot = self.pipe.robot_at(stamp_to_sec(msg.header.stamp)) or self.pipe.robot
+    def _note_reseed(self, before: int) -> None:
+        if sum(self.pipe.reseeds.values()) != before:
+            self.get_logger().warning("input re-seeded: " + ", ".join(f"{k} {n}" for k, n in self.pipe.reseeds.items()))
+
+    def _on_obstacles(self, raw: bytes) -> None:
+        try:
+            msg = pose_array_xy(raw, MAX_CENTRES)
+        except CdrError:
+            self._reject("malformed", "obstacles")
+            return
+        xy = msg.xy
+        if msg.frame_id == self.base_frame:
+            robot = self.pipe.robot_at(msg.stamp) or self.pipe.robot
             if robot is None:
                 return
-            pts = [(robot.x + to_world(x, y, robot.th)[0], robot.y + to_world(x, y, robot.th)[1]) for x, y in pts]
-        elif frame not in (self.odom_frame, self.world_frame):
+            c, s = math.cos(robot.th), math.sin(robot.th)
+            xy = np.column_stack([robot.x + c * xy[:, 0] - s * xy[:, 1], robot.y + s * xy[:, 0] + c * xy[:, 1]])
+        elif msg.frame_id not in (self.odom_frame, self.world_frame):
             self._reject("frame", "obstacles")
             return
-        self.centres = np.array([(x, y, self.cfg.obstacle_radius) for x, y in pts]).reshape(-1, 3)
+        self.centres = np.column_stack([xy, np.full(len(xy), self.cfg.obstacle_radius)])
         self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:
@@ -178,6 +213,8 @@ class ControllerNode(Node):
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:
         now = self.now()
+        if self.watchdog.tick(time.monotonic()):
+            self.get_logger().info("control steps resumed")
         self.ticks += 1
         self.tick_times.append(now)
         t0 = time.perf_counter()
@@ -211,16 +248,31 @@ class ControllerNode(Node):
     def publish_zero(self) -> None:
         self._publish_cmd(0.0, 0.0, self.now())
 
+    def _watch(self) -> None:
+        """Wall-time check that control steps still run (see the module docstring)."""
+        if not self.watchdog.check(time.monotonic()):
+            return
+        self.publish_zero()
+        self.pipe.zero_published()
+        self.get_logger().error(f"no control step for {self.watchdog.timeout:.2f} s of wall time "
+                                "(clock stopped?): zero command sent")
+        self._publish_diagnostics(self.now())
+
     # --- markers and diagnostics ---------------------------------------------------
     def _publish_markers(self, now: float) -> None:
         person = self.pipe.person(now)
         if person is None:
             return
         arr = MarkerArray()
+        last = self.pipe.last_out
         for i, (radius, rgba) in enumerate([(COMFORT_BAND[0], (1.0, 0.5, 0.0, 0.8)), (COMFORT_BAND[1], (1.0, 0.5, 0.0, 0.8)),
                                             (self.cfg.rho_d, (0.2, 0.6, 1.0, 0.8))]):
             arr.markers.append(self._circle("comfort_band" if i < 2 else "force_zone", i, person.x, person.y, radius, rgba, now))
-        for i, obs in enumerate(self.pipe.obstacles):
+        obstacles = self.pipe.obstacles
+        if len(obstacles) > MARKER_OBSTACLES and last is not None:
+            near = np.argsort(np.hypot(obstacles[:, 0] - last.desired.x, obstacles[:, 1] - last.desired.y))
+            obstacles = obstacles[near[:MARKER_OBSTACLES]]
+        for i, obs in enumerate(obstacles[:MARKER_OBSTACLES]):
             reach = float(obs[2]) + self.cfg.robot_radius + self.cfg.bd.d_s
             arr.markers.append(self._circle("obstacle_influence", i, float(obs[0]), float(obs[1]), reach, (1.0, 0.0, 0.0, 0.6), now))
         last = self.pipe.last_out
@@ -264,9 +316,15 @@ class ControllerNode(Node):
             out["step_ms_p99"] = f"{float(np.percentile(self.step_ms, 99)):.3f}"
         rejects = self.pipe.rejects
         for what in ("person", "odom", "obstacles"):
-            for reason in REASONS:
+            for reason in (*REASONS, "malformed"):
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
+        out["rejected_controller_non_finite"] = str(rejects["controller_non_finite"])
+        for key in ("odom_gap", "odom_consistent", "odom_clock_back", "person_clock_back", "person_track",
+                    "clock_back"):
+            out[f"reseeded_{key}"] = str(self.pipe.reseeds[key])
         out["estimator_rejected"] = str(self.pipe.estimator.rejected)
+        out["obstacles_kept"] = str(len(self.pipe.obstacles))
+        out["clock_stalls"] = str(self.watchdog.stalls)
         st = self.pipe.safety.status
         out["safety_v_cap"] = f"{st.v_cap:.3f}"
         out["safety_limiting"] = st.limiting or "-"
@@ -279,8 +337,11 @@ class ControllerNode(Node):
         st = DiagnosticStatus()
         st.name, st.hardware_id = "accompany_ros/controller", self.get_name()
         state = self.pipe.sup.state
-        st.level = DiagnosticStatus.OK if state in (State.ACCOMPANYING, State.AVOIDING) else DiagnosticStatus.WARN
+        st.level = DiagnosticStatus.OK if state in RUNNING else DiagnosticStatus.WARN
         st.message = state.value
+        if self.watchdog.stalled:
+            st.level = DiagnosticStatus.ERROR
+            st.message = f"clock stopped: no control step for over {self.watchdog.timeout:.2f} s"
         st.values = [KeyValue(key=k, value=v) for k, v in [("state", state.value), *self.diagnostics(now).items()]]
         arr = DiagnosticArray()
         sec_to_stamp(now, arr.header.stamp)
@@ -313,6 +374,7 @@ class ControllerNode(Node):
         rate_changed = cfg.rate_hz != self.cfg.rate_hz
         self.cfg = cfg
         self.pipe.reconfigure(cfg, sup_p, est_p, safety_p)
+        self.watchdog.timeout = sup_p.clock_timeout
         if rate_changed:
             self.timer.cancel()
             self.destroy_timer(self.timer)

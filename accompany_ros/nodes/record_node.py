@@ -32,17 +32,19 @@ from rosbags.typesys import Stores, get_typestore
 from accompany_ros.nodes.common import StartError, declare, message_class, run
 
 #: what the demo and the evaluators need, with their types (so recording can start
-#: before the publishers exist); other topics are typed from the graph
+#: before the publishers exist); other topics are typed from the graph. Relative, as the
+#: nodes' own names, so ``__ns:=/robot1`` records that robot; the bag keeps the resolved
+#: names (``/odom`` without a namespace)
 DEFAULT_TOPICS = {
-    "/human/pose": "geometry_msgs/msg/PoseStamped",
-    "/human/pose_truth": "geometry_msgs/msg/PoseStamped",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/cmd_vel": "geometry_msgs/msg/Twist",
-    "/obstacles": "geometry_msgs/msg/PoseArray",
+    "human/pose": "geometry_msgs/msg/PoseStamped",
+    "human/pose_truth": "geometry_msgs/msg/PoseStamped",
+    "odom": "nav_msgs/msg/Odometry",
+    "cmd_vel": "geometry_msgs/msg/Twist",
+    "obstacles": "geometry_msgs/msg/PoseArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 #: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
-BEST_EFFORT_TOPICS = ("/human/pose", "/obstacles")
+BEST_EFFORT_TOPICS = ("human/pose", "obstacles")
 DISCOVERY_POLL = 0.1  # s
 #: subscription queue: rides out a ~10 s stall of the recorder at 100 Hz (a 2 s stall lost 85 steps in
 #: the 2400 s soak with depth 100; the publishers' own depth 10 still bounds what a reliable stream keeps)
@@ -76,15 +78,17 @@ class RecordNode(Node):
         out = str(declare(self, "output", "", "bag folder to create"))
         self.flush_period = float(declare(self, "flush_period", 0.5, "close the MCAP chunk this often [s]"))
         self.duration = opts.duration if opts.duration is not None else dur
-        types = dict(DEFAULT_TOPICS)
+        name = self.resolve_topic_name
+        types = {name(t): msgtype for t, msgtype in DEFAULT_TOPICS.items()}
         if opts.cmd_vel_stamped:
-            types["/cmd_vel"] = "geometry_msgs/msg/TwistStamped"
+            types[name("cmd_vel")] = "geometry_msgs/msg/TwistStamped"
         for pair in opts.types or []:
             topic, sep, msgtype = pair.partition(":")
             if not sep:
                 raise StartError(f"--types expects topic:type, got {pair!r}")
-            types[topic] = msgtype
-        topics = opts.topics or list(DEFAULT_TOPICS)
+            types[name(topic)] = msgtype
+        self.best_effort = {name(t) for t in BEST_EFFORT_TOPICS}
+        topics = [name(t) for t in (opts.topics or list(DEFAULT_TOPICS))]
         self.types = {t: types[t] for t in topics if t in types}
         self._discover([t for t in topics if t not in self.types], opts.discovery_timeout)
 
@@ -123,7 +127,7 @@ class RecordNode(Node):
             raise StartError(f"no publisher (so no type) for {', '.join(missing)}; give --types topic:type")
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
-        best_effort = topic in BEST_EFFORT_TOPICS
+        best_effort = topic in self.best_effort
         qos = QoSProfile(
             history=QoSHistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
             reliability=QoSReliabilityPolicy.BEST_EFFORT if best_effort else QoSReliabilityPolicy.RELIABLE,

@@ -8,7 +8,11 @@ Time: with ``publish_clock`` the sim owns ``/clock`` and stamps everything with 
 With ``lockstep`` it advances by one step only after the command computed for the
 current step has arrived (or ``lockstep_timeout`` of wall time passed), so a run does
 not depend on CPU speed; ``rate_factor`` caps the speed (1 = real time, 0 = as fast as
-the loop goes). Without ``publish_clock`` it runs in wall time and stamps with it.
+the loop goes). Without ``publish_clock`` it stamps with the wall clock of the moment
+each step is published (sim time of a sample kept as its offset from the step's), so
+stamps stay coherent with a wall-clock controller whether or not the sim keeps up with
+real time (in lockstep under load it does not: a fixed start offset left odometry
+0.6-1 s behind the wall clock, and the controller in ``odom_lost``).
 """
 
 from __future__ import annotations
@@ -72,11 +76,12 @@ class SimNode(Node):
         self.wait_subscribers = int(declare(self, "wait_subscribers", 1, "/clock subscribers to wait for at start"))
         self.exit_at_end = bool(declare(self, "exit_at_end", True, "exit when the scenario ends"))
         self.publish_truth = bool(declare(self, "publish_truth", True, "publish the true person pose"))
-        person_topic = declare(self, "person_topic", "/human/pose", "person pose topic")
-        truth_topic = declare(self, "truth_topic", "/human/pose_truth", "true person pose topic")
-        odom_topic = declare(self, "odom_topic", "/odom", "odometry topic")
-        obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres topic")
-        cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
+        # relative: ``__ns`` puts the whole robot under a namespace (/clock stays global)
+        person_topic = declare(self, "person_topic", "human/pose", "person pose topic")
+        truth_topic = declare(self, "truth_topic", "human/pose_truth", "true person pose topic")
+        odom_topic = declare(self, "odom_topic", "odom", "odometry topic")
+        obstacles_topic = declare(self, "obstacles_topic", "obstacles", "obstacle centres topic")
+        cmd_topic = declare(self, "cmd_vel_topic", "cmd_vel", "velocity command topic")
         self.stamped = bool(declare(self, "cmd_vel_stamped", False, "cmd_vel is TwistStamped"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
@@ -123,6 +128,8 @@ class SimNode(Node):
 
     def publish_step(self) -> None:
         w, t = self.world, self.world.t
+        if not self.publish_clock:  # the wall clock now is this step's stamp
+            self.offset = float(self.get_clock().now().nanoseconds) * 1e-9 - t
         if w.odom_alive():
             o = Odometry()
             self._stamp(o.header.stamp, t)

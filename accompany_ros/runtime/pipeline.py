@@ -268,6 +268,13 @@ class Pipeline:
         if math.hypot(self.robot.x - self._selected_at[0], self.robot.y - self._selected_at[1]) > RESELECT_DISTANCE:
             self._select_obstacles()
 
+    def zero_published(self) -> None:
+        """The node sent a zero command outside the loop (its clock stopped): the stop
+        ramp and the limits continue from rest, the controller restarts."""
+        self.sup.published(0.0, 0.0)
+        self.safety.reset(0.0, 0.0)
+        self._restart_ctrl = True
+
     # --- run-time reconfiguration ---------------------------------------------------------------
     def reconfigure(self, cfg: ControllerConfig, supervisor: SupervisorParams, estimator: EstimatorParams,
                     safety: SafetyParams) -> None:

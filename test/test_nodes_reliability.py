@@ -1,0 +1,430 @@
+"""The reliability probes against the running controller: a real ``controller`` process,
+and an rclpy probe in this process that plays base and person (an ideal unicycle
+integrating the commands, a person walking +x at 1 m/s) and injects the faults.
+
+Few tests, each covering several probes, to keep ``make test`` short on two cores.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from accompany_ros.bench.graph import graph_env, pick_domain, read_bag
+from accompany_ros.core.metrics import COMFORT_BAND
+from accompany_ros.core.params import ControllerConfig, config_dir
+
+pytestmark = pytest.mark.graph  # starts processes or a DDS graph
+
+BIN = Path(sys.executable).parent
+CFG = ControllerConfig()
+SCENARIOS = config_dir() / "scenarios"
+_ids = iter(range(10, 10_000))
+STEP = 0.01  # s, the probe's base and person rate
+HEADING = 0.8  # rad, the person's walking direction
+
+
+def _env() -> dict[str, str]:
+    return graph_env(pick_domain(next(_ids)))
+
+
+@contextlib.contextmanager
+def _controller(params: dict[str, Any] | None = None, env: dict[str, str] | None = None) -> Iterator[
+        tuple[subprocess.Popen[str], dict[str, str], list[str]]]:
+    env = env or _env()
+    args = [f"{k}:={str(v).lower() if isinstance(v, bool) else v}" for k, v in (params or {}).items()]
+    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")]
+    for a in args:
+        cmd += ["-p", a]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out: list[str] = []
+    try:
+        yield proc, env, out
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        out.append(proc.communicate(timeout=20)[0])
+
+
+class Rig:
+    """Probe node: base, person, fault injection; commands arrive as TwistStamped. The
+    person walks along heading HEADING (not an axis: a yaw read as 0 must show)."""
+
+    def __init__(self, env: dict[str, str], sim_time: bool = False) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+
+        from accompany_ros.nodes.common import RELIABLE_QOS
+
+        for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+            os.environ.setdefault(k, env[k])
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = rclpy.create_node("rig", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        n = self.node
+        self.person_pub = n.create_publisher(PoseStamped, "human/pose", qos_profile_sensor_data)
+        self.odom_pub = n.create_publisher(Odometry, "odom", RELIABLE_QOS)
+        self.obst_pub = n.create_publisher(PoseArray, "obstacles", qos_profile_sensor_data)
+        self.clock_pub = n.create_publisher(Clock, "/clock", 10) if sim_time else None
+        self.cmds: list[tuple[float, float, float, float]] = []  # (wall arrival, stamp, v, w)
+        self.diags: list[tuple[float, int, str, dict[str, str]]] = []
+        n.create_subscription(TwistStamped, "cmd_vel", self._on_cmd, RELIABLE_QOS)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.msgs = (PoseStamped, Odometry, Clock)
+        self.t = 1000.0 if sim_time else 0.0  # sim time, when the rig owns the clock
+        c, s = math.cos(HEADING), math.sin(HEADING)
+        self.x, self.y, self.th, self.v, self.w = -s * CFG.rho_d, c * CFG.rho_d, HEADING, 0.0, 0.0
+        self.s = 0.0  # the person's distance walked
+        self.speed = 1.0
+
+    def _on_cmd(self, m: Any) -> None:
+        s = m.header.stamp
+        self.cmds.append((time.monotonic(), s.sec + s.nanosec * 1e-9, m.twist.linear.x, m.twist.angular.z))
+        self.v, self.w = m.twist.linear.x, m.twist.angular.z
+
+    def _on_diag(self, m: Any) -> None:
+        for st in m.status:
+            if st.name == "accompany_ros/controller":
+                level = st.level if isinstance(st.level, int) else int.from_bytes(st.level, "little")
+                self.diags.append((time.monotonic(), level, st.message, {kv.key: kv.value for kv in st.values}))
+
+    def now(self) -> float:
+        return self.t if self.clock_pub is not None else time.time()
+
+    def wait_for_controller(self, timeout: float = 20.0) -> None:
+        end = time.monotonic() + timeout
+        while (self.odom_pub.get_subscription_count() == 0 or not self.node.count_publishers("cmd_vel")) \
+                and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.05)
+        assert self.odom_pub.get_subscription_count(), "no controller on the graph"
+
+    def person(self) -> tuple[float, float]:
+        return self.s * math.cos(HEADING), self.s * math.sin(HEADING)
+
+    def rho(self) -> float:
+        px, py = self.person()
+        return math.hypot(self.x - px, self.y - py)
+
+    def step(self, odom: bool = True, odom_dx: float = 0.0, quat: tuple[float, float, float, float] | None = None,
+             person_x: float | None = None, clock: bool = True, extra: Callable[[], None] | None = None) -> None:
+        PoseStamped, Odometry, Clock = self.msgs
+        if self.clock_pub is not None and clock:
+            self.t += STEP
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = int(self.t), int(round((self.t % 1.0) * 1e9)) % 1_000_000_000
+            self.clock_pub.publish(c)
+        now = self.now()
+        sec, nsec = int(now), int(round((now % 1.0) * 1e9)) % 1_000_000_000
+        if odom:
+            o = Odometry()
+            o.header.stamp.sec, o.header.stamp.nanosec, o.header.frame_id = sec, nsec, "odom"
+            o.pose.pose.position.x, o.pose.pose.position.y = self.x + odom_dx, self.y
+            q = quat or (0.0, 0.0, math.sin(self.th / 2.0), math.cos(self.th / 2.0))
+            (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
+             o.pose.pose.orientation.w) = q
+            o.twist.twist.linear.x, o.twist.twist.angular.z = self.v, self.w
+            self.odom_pub.publish(o)
+        p = PoseStamped()
+        p.header.stamp.sec, p.header.stamp.nanosec, p.header.frame_id = sec, nsec, "odom"
+        p.pose.position.x, p.pose.position.y = self.person() if person_x is None else (person_x, 0.0)
+        p.pose.orientation.w = 1.0
+        self.person_pub.publish(p)
+        if extra is not None:
+            extra()
+        end = time.monotonic() + STEP
+        while (left := end - time.monotonic()) > 0.0:
+            self.ex.spin_once(timeout_sec=left)
+        # the world moves on in real time (or one sim step)
+        self.s += self.speed * STEP
+        self.x += self.v * STEP * math.cos(self.th)
+        self.y += self.v * STEP * math.sin(self.th)
+        self.th += self.w * STEP
+
+    def run(self, seconds: float, **kw: Any) -> None:
+        for _ in range(int(round(seconds / STEP))):
+            self.step(**kw)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def _state_changes(log: str) -> list[tuple[float, str]]:
+    """(wall time, state) of the controller's "state: ..." log lines."""
+    return [(float(t), s) for t, s in re.findall(r"\[(\d+\.\d+)\] \[controller\]: state: (\w+)", log)]
+
+
+def test_no_lock_out_no_poisoning_and_bad_quaternions_refused() -> None:
+    """Odometry silent 1.5 s while the base rolls on, then 1.5 m further -> accompanying
+    within 2 s; the person at x = 1e300 for 0.3 s -> back in the comfort band within 5 s;
+    odometry with a zero quaternion refused with no turn."""
+    with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
+        rig = Rig(env)
+        try:
+            rig.wait_for_controller()
+            rig.run(5.0)
+            assert COMFORT_BAND[0] <= rig.rho() <= COMFORT_BAND[1], rig.rho()
+            rig.run(1.5, odom=False)
+            back = time.time()
+            odom_dx = 1.5
+            rig.run(2.5, odom_dx=odom_dx)
+            # the robot is where odometry says, from here on
+            rig.x += odom_dx
+            assert rig.cmds[-1][2] > 0.3  # walking along again
+            rig.run(3.0)
+            rig.run(0.3, person_x=1e300)
+            rhos = []
+            for _ in range(500):  # 5 s of good data
+                rig.step()
+                rhos.append(rig.rho())
+            out_of_band = [k for k, r in enumerate(rhos) if not COMFORT_BAND[0] <= r <= COMFORT_BAND[1]]
+            in_band = 0.0 if not out_of_band else (out_of_band[-1] + 1) * STEP
+            w_before = max(abs(c[3]) for c in rig.cmds[-100:])
+            n_cmds = len(rig.cmds)
+            rig.run(0.5, quat=(0.0, 0.0, 0.0, 0.0))
+            w_quat = max(abs(c[3]) for c in rig.cmds[n_cmds:])
+            rig.run(1.5)
+        finally:
+            rig.close()
+    log = out[0]
+    assert proc.returncode == 0 and "Traceback" not in log, log
+    changes = _state_changes(log)
+    resumed = [t for t, s in changes if t > back and s in ("accompanying", "avoiding")]
+    assert resumed and resumed[0] - back < 2.0, (changes, back)
+    assert in_band < 4.0 and COMFORT_BAND[0] <= rhos[-1] <= COMFORT_BAND[1], (in_band, rhos[-1])
+    assert w_quat <= w_before + 0.3, (w_quat, w_before)
+    last = rig.diags[-1][3]
+    assert int(last["rejected_odom_quaternion"]) >= 10 and int(last["reseeded_odom_gap"]) == 1, last
+    assert int(last["rejected_person_absurd"]) >= 10, last
+    print(f"re-acquired {resumed[0] - back:.2f} s after odometry came back; back in band {in_band:.2f} s "
+          f"after the 1e300 glitch; |w| {w_quat:.3f} rad/s under zero quaternions (before {w_before:.3f})")
+
+
+def _pose_array_bytes(n: int, x0: float) -> bytes:
+    from geometry_msgs.msg import Pose, PoseArray
+    from rclpy.serialization import serialize_message
+
+    m = PoseArray()
+    m.header.frame_id = "odom"
+    m.poses = [Pose() for _ in range(n)]
+    for i, p in enumerate(m.poses):
+        p.position.x, p.position.y = x0 + 0.01 * i, 20.0 + 0.01 * (i % 100)
+    return serialize_message(m)
+
+
+def _cadence(cmds: list[tuple[float, float, float, float]], t0: float, t1: float) -> tuple[float, float]:
+    """(commands per second, longest gap in s) by the controller's own stamps."""
+    stamps = np.array(sorted({c[1] for c in cmds if t0 <= c[0] <= t1}))
+    return (len(stamps) - 1) / float(stamps[-1] - stamps[0]), float(np.diff(stamps).max())
+
+
+def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
+    """/obstacles at 2 kHz (2,000 centres each), then 100k-centre arrays: commands keep
+    coming at >= 98 per second with no gap over 50 ms (the controller's stamps)."""
+    with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
+        rig = Rig(env)
+        try:
+            rig.wait_for_controller()
+            rig.run(3.0)
+            small, big = _pose_array_bytes(2000, 30.0), _pose_array_bytes(100_000, 30.0)
+            sent = [0]
+
+            def flood(data: bytes, per_step: int) -> Callable[[], None]:
+                def pub() -> None:
+                    for _ in range(per_step):
+                        rig.obst_pub.publish(data)
+                        sent[0] += 1
+                return pub
+
+            t0 = time.monotonic()
+            rig.run(4.0, extra=flood(small, 20))
+            t1 = time.monotonic()
+            small_rate = sent[0] / (t1 - t0)
+            rig.run(3.0, extra=lambda: (rig.obst_pub.publish(big) if round(rig.s * 100) % 10 == 0 else None))
+            t2 = time.monotonic()
+            rig.run(1.0)
+        finally:
+            rig.close()
+    assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
+    rate_small, gap_small = _cadence(rig.cmds, t0 + 0.5, t1)
+    rate_big, gap_big = _cadence(rig.cmds, t1 + 0.5, t2)
+    print(f"flood {small_rate:.0f} Hz x 2000 centres: {rate_small:.1f} cmd/s, longest gap {gap_small * 1e3:.0f} ms; "
+          f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms")
+    assert small_rate > 1000.0, small_rate  # the probe itself kept up a flood
+    assert rate_small >= 98.0 and gap_small <= 0.05, (rate_small, gap_small)
+    assert rate_big >= 98.0 and gap_big <= 0.05, (rate_big, gap_big)
+    assert COMFORT_BAND[0] <= rig.rho() <= COMFORT_BAND[1]
+
+
+def test_safety_parameters_are_not_remote_controllable_and_brakes_cannot_be_configured_away() -> None:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    for bad in ({"limits.a_max": 0.0}, {"limits.dw_max": 0.0}, {"rate_hz": 1.0}):
+        env = _env()
+        cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"),
+               "-p", f"{next(iter(bad))}:={next(iter(bad.values()))}"]
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and "Traceback" not in r.stderr + r.stdout, (bad, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and next(iter(bad)).split(".")[-1] in r.stderr, r.stderr
+    with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
+        rig = Rig(env)
+        try:
+            setp = rig.node.create_client(SetParameters, "/controller/set_parameters")
+            assert setp.wait_for_service(timeout_sec=20.0)
+            results = {}
+            for name, value in [("safety.enabled", False), ("safety.person_min", 0.0), ("limits.v_max", 5.0),
+                                ("limits.a_max", 0.0), ("limits.a_max", 3.0), ("safety.decel", 10.0)]:
+                fut = setp.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+                end = time.monotonic() + 10.0
+                while not fut.done() and time.monotonic() < end:
+                    rig.ex.spin_once(timeout_sec=0.05)
+                res = fut.result().results[0]  # type: ignore[union-attr]
+                results[(name, value)] = (res.successful, res.reason)
+            # a change that is not about safety still goes through
+            fut = setp.call_async(SetParameters.Request(parameters=[Parameter("rho_d", value=1.2).to_parameter_msg()]))
+            end = time.monotonic() + 10.0
+            while not fut.done() and time.monotonic() < end:
+                rig.ex.spin_once(timeout_sec=0.05)
+            assert fut.result().results[0].successful  # type: ignore[union-attr]
+        finally:
+            rig.close()
+    assert all(not ok and "read-only" in why for ok, why in results.values()), results
+    assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
+
+
+def test_a_stopped_clock_gives_one_zero_command_and_a_diagnostics_error() -> None:
+    """use_sim_time and the /clock publisher dead: the timer stops with it, so the wall-time
+    watchdog sends one zero command and reports an error."""
+    timeout = 0.5
+    with _controller({"cmd_vel_stamped": True, "use_sim_time": True, "clock_timeout": timeout}) as (proc, env, out):
+        rig = Rig(env, sim_time=True)
+        try:
+            rig.wait_for_controller()
+            rig.run(4.0)
+            moving = rig.cmds[-1][2]
+            stop = time.monotonic()
+            n = len(rig.cmds)
+            rig.run(2.5, clock=False, odom=False)
+            after = rig.cmds[n:]
+            errors = [d for d in rig.diags if d[0] > stop and d[1] == 2]
+            rig.run(1.0)  # the clock comes back: commands again
+            resumed = len(rig.cmds) - n - len(after)
+        finally:
+            rig.close()
+    assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
+    assert moving > 0.5, moving
+    zeros = [c for c in after if c[2] == 0.0 and c[3] == 0.0]
+    assert len(zeros) == 1 and len(after) <= 3, after  # maybe one step in flight, then one zero
+    assert zeros[0][0] - stop < timeout + 0.3, zeros[0][0] - stop
+    assert errors and errors[0][0] - stop < timeout + 0.5 and "clock" in errors[0][2], errors
+    assert resumed > 50
+    print(f"zero command {zeros[0][0] - stop:.2f} s, diagnostics error {errors[0][0] - stop:.2f} s after /clock stopped")
+
+
+def test_two_namespaced_robots_share_a_domain_without_crosstalk(tmp_path: Path) -> None:
+    """Two robots under /robot1 and /robot2 on one domain (sim in lockstep without /clock:
+    wall-clock stamps), people walking 6 m apart; each robot accompanies its own person."""
+    env = _env()
+    procs: list[subprocess.Popen[bytes]] = []
+    sc = yaml.safe_load((SCENARIOS / "straight_left.yaml").read_text())
+    sc["duration"] = 12.0
+    files = []
+    for k in (1, 2):
+        d = dict(sc)
+        if k == 2:  # 6 m to the side, and slower: crosstalk would show
+            d["person"] = {"model": "straight", "speed": 0.8, "start": [1.0, 6.0, 0.0]}
+            d["robot"] = {"start": [0.0, 8.0, 0.0]}
+        f = tmp_path / f"robot{k}.yaml"
+        f.write_text(yaml.safe_dump(d))
+        files.append(f)
+    bag = tmp_path / "bag"
+    topics = [f"/robot{k}/{t}" for k in (1, 2) for t in ("odom", "human/pose_truth", "cmd_vel")]
+    types = [f"/robot{k}/cmd_vel:geometry_msgs/msg/TwistStamped" for k in (1, 2)] + \
+        [f"/robot{k}/human/pose_truth:geometry_msgs/msg/PoseStamped" for k in (1, 2)] + \
+        [f"/robot{k}/odom:nav_msgs/msg/Odometry" for k in (1, 2)]
+    logs = {}
+    try:
+        rec_log = (tmp_path / "record.log").open("wb")
+        procs.append(subprocess.Popen([str(BIN / "record"), "--output", str(bag), "--topics", *topics, "--types", *types],
+                                      env=env, stdout=rec_log, stderr=subprocess.STDOUT))
+        for k in (1, 2):
+            ns = ["-r", f"__ns:=/robot{k}"]
+            fh = (tmp_path / f"controller{k}.log").open("wb")
+            procs.append(subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file",
+                                           str(config_dir() / "controller.yaml"), "-p", "cmd_vel_stamped:=true", *ns],
+                                          env=env, stdout=fh, stderr=subprocess.STDOUT))
+        sims = []
+        for k, f in zip((1, 2), files, strict=True):
+            fh = (tmp_path / f"sim{k}.log").open("wb")
+            sims.append(subprocess.Popen([str(BIN / "sim"), "--ros-args", "-r", f"__ns:=/robot{k}", "-p", f"scenario:={f}",
+                                          "-p", "source:=vicon", "-p", "publish_clock:=false", "-p", "lockstep:=true",
+                                          "-p", "cmd_vel_stamped:=true", "-p", "rate_factor:=1.0"],
+                                         env=env, stdout=fh, stderr=subprocess.STDOUT))
+        procs += sims
+        for s in sims:
+            s.wait(timeout=120)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        for f in tmp_path.glob("*.log"):
+            logs[f.stem] = f.read_text(errors="replace")
+    assert "Traceback" not in "".join(logs.values()), logs
+    assert all(p.returncode == 0 for p in procs), ([p.returncode for p in procs], logs)
+    for k in (1, 2):
+        data = read_bag(bag, CFG, ns=f"/robot{k}")
+        d = data.log
+        rho = np.hypot(*(d.robot[:, :2] - d.person[:, :2]).T)
+        late = d.t > d.t[0] + 6.0
+        inside = (rho[late] >= COMFORT_BAND[0]) & (rho[late] <= COMFORT_BAND[1])
+        # one controller per robot: one command per step, not two
+        per_step = data.counts[f"/robot{k}/cmd_vel"] / data.counts[f"/robot{k}/odom"]
+        print(f"robot{k}: {inside.mean() * 100:.0f} % of the last {d.t[-1] - d.t[0] - 6:.0f} s in the band, "
+              f"{per_step:.2f} commands per odometry step")
+        assert inside.mean() > 0.9, (k, rho[late].min(), rho[late].max())
+        assert 0.8 < per_step < 1.3, per_step
+        assert "odom_lost" not in logs[f"controller{k}"], logs[f"controller{k}"]
+
+
+@pytest.mark.parametrize("node", ["controller", "sim"])
+def test_sigint_never_ends_in_a_traceback(node: str) -> None:
+    """Stops at random moments of start-up and running (the full 200-stop loop is a
+    bench: scripts in the report); each must exit 0 with no traceback."""
+    rng = np.random.default_rng(7)
+    for delay in rng.uniform(0.2, 3.0, 6):
+        env = _env()
+        args = ["--ros-args", "-p", "lockstep:=false", "-p", "rate_factor:=1.0"] if node == "sim" else []
+        proc = subprocess.Popen([str(BIN / node), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True)
+        time.sleep(float(delay))
+        proc.send_signal(signal.SIGINT)
+        text = proc.communicate(timeout=20)[0]
+        assert proc.returncode == 0 and "Traceback" not in text, (delay, text)

@@ -23,10 +23,10 @@ setup(
     entry_points={
         "console_scripts": [
             "accompany = accompany_ros.cli:main",
-            "controller = accompany_ros.nodes.controller_node:main",
-            "sim = accompany_ros.nodes.sim_node:main",
-            "record = accompany_ros.nodes.record_node:main",
-            "replay = accompany_ros.nodes.replay_node:main",
+            "controller = accompany_ros.nodes.entry:controller",
+            "sim = accompany_ros.nodes.entry:sim",
+            "record = accompany_ros.nodes.entry:record",
+            "replay = accompany_ros.nodes.entry:replay",
         ],
     },
 )

@@ -31,7 +31,7 @@ class CdrError(AccompanyError):
 class PoseArrayXY:
     stamp: float  # s
     frame_id: str
-    xy: NDArray[np.float64]  # (N, 2) positions
+    xy: NDArray[np.float64]  # (N, 2) positions, a view into the message bytes
 
 
 def _align(off: int, n: int) -> int:
@@ -67,4 +67,4 @@ def pose_array_xy(raw: bytes, max_poses: int | None = None) -> PoseArrayXY:
     if n == 0:
         return PoseArrayXY(sec + nsec * 1e-9, frame, np.zeros((0, 2)))
     poses = np.frombuffer(body, np.dtype(end + "f8"), n * 7, off).reshape(n, 7)
-    return PoseArrayXY(sec + nsec * 1e-9, frame, poses[:, :2].astype(float))
+    return PoseArrayXY(sec + nsec * 1e-9, frame, poses[:, :2])

@@ -184,7 +184,9 @@ class ControllerNode(Node):
         elif msg.frame_id not in (self.odom_frame, self.world_frame):
             self._reject("frame", "obstacles")
             return
-        self.centres = np.column_stack([xy, np.full(len(xy), self.cfg.obstacle_radius)])
+        centres = np.empty((len(xy), 3))
+        centres[:, :2], centres[:, 2] = xy, self.cfg.obstacle_radius
+        self.centres = centres
         self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:

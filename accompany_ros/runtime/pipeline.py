@@ -190,14 +190,14 @@ class Pipeline:
         (beyond ``max_coord``, negative radius) are dropped and counted, and at most
         ``max_obstacles`` are kept, nearest edge first."""
         arr = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-        with np.errstate(invalid="ignore"):
-            ok = np.isfinite(arr).all(axis=1)
-            ok &= (np.abs(arr[:, :2]) <= self.sup.p.max_coord).all(axis=1) & (arr[:, 2] >= 0.0) \
-                & (arr[:, 2] <= self.sup.p.max_coord)
-        dropped = len(arr) - int(ok.sum())
-        if dropped:
-            self.rejects["obstacles_absurd"] += dropped
-        self._all_obstacles = arr[ok]
+        m = self.sup.p.max_coord
+        with np.errstate(invalid="ignore"):  # comparisons with NaN are False: non-finite rows go too
+            ok = (np.abs(arr[:, 0]) <= m) & (np.abs(arr[:, 1]) <= m) & (arr[:, 2] >= 0.0) & (arr[:, 2] <= m)
+        kept = int(np.count_nonzero(ok))
+        if kept != len(arr):
+            self.rejects["obstacles_absurd"] += len(arr) - kept
+            arr = arr[ok]
+        self._all_obstacles = arr
         self._select_obstacles()
 
     def _select_obstacles(self) -> None:

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 
-from accompany_ros.bench.graph import graph_env, pick_domain, read_bag
+from accompany_ros.bench.graph import graph_env, pick_domain
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, config_dir
 
@@ -407,19 +407,35 @@ def test_two_namespaced_robots_share_a_domain_without_crosstalk(tmp_path: Path) 
             logs[f.stem] = f.read_text(errors="replace")
     assert "Traceback" not in "".join(logs.values()), logs
     assert all(p.returncode == 0 for p in procs), ([p.returncode for p in procs], logs)
+    from rosbags.highlevel import AnyReader
+
+    pose: dict[str, dict[int, tuple[float, float]]] = {}
+    cmd_t: dict[str, list[int]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, logtime, raw in reader.messages():
+            m = reader.deserialize(raw, conn.msgtype)
+            if conn.topic.endswith("cmd_vel"):
+                cmd_t.setdefault(conn.topic, []).append(logtime)
+                continue
+            p = m.pose.pose.position if conn.topic.endswith("odom") else m.pose.position
+            pose.setdefault(conn.topic, {})[m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec] = (p.x, p.y)
     for k in (1, 2):
-        data = read_bag(bag, CFG, ns=f"/robot{k}")
-        d = data.log
-        rho = np.hypot(*(d.robot[:, :2] - d.person[:, :2]).T)
-        late = d.t > d.t[0] + 6.0
-        inside = (rho[late] >= COMFORT_BAND[0]) & (rho[late] <= COMFORT_BAND[1])
-        # one controller per robot: one command per step, not two
-        per_step = data.counts[f"/robot{k}/cmd_vel"] / data.counts[f"/robot{k}/odom"]
-        print(f"robot{k}: {inside.mean() * 100:.0f} % of the last {d.t[-1] - d.t[0] - 6:.0f} s in the band, "
-              f"{per_step:.2f} commands per odometry step")
-        assert inside.mean() > 0.9, (k, rho[late].min(), rho[late].max())
-        assert 0.8 < per_step < 1.3, per_step
-        assert "odom_lost" not in logs[f"controller{k}"], logs[f"controller{k}"]
+        odom, truth = pose[f"/robot{k}/odom"], pose[f"/robot{k}/human/pose_truth"]
+        keys = sorted(set(odom) & set(truth))
+        assert len(keys) > 500, (k, len(keys))
+        rho = np.array([math.dist(odom[t], truth[t]) for t in keys])
+        late = rho[len(rho) // 2:]
+        inside = (late >= COMFORT_BAND[0]) & (late <= COMFORT_BAND[1])
+        # one controller per robot: about 100 commands per second on each topic, not 200
+        ct = np.array(cmd_t[f"/robot{k}/cmd_vel"]) * 1e-9
+        rate = (len(ct) - 1) / (ct[-1] - ct[0])
+        print(f"robot{k}: {inside.mean() * 100:.0f} % of the second half in the band, rho {late.min():.2f}-"
+              f"{late.max():.2f} m, {rate:.0f} commands per second")
+        assert inside.mean() > 0.9, (k, late.min(), late.max())
+        assert 60.0 < rate < 130.0, rate
+        # the other robot's odometry would be refused as jumps (its robot is 6 m away); an
+        # odom_lost under load (a starved sim) is no crosstalk
+        assert "odom refused" not in logs[f"controller{k}"], logs[f"controller{k}"]
 
 
 @pytest.mark.parametrize("node", ["controller", "sim"])

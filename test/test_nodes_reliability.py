@@ -145,11 +145,7 @@ class Rig:
              o.pose.pose.orientation.w) = q
             o.twist.twist.linear.x, o.twist.twist.angular.z = self.v, self.w
             self.odom_pub.publish(o)
-        p = PoseStamped()
-        p.header.stamp.sec, p.header.stamp.nanosec, p.header.frame_id = sec, nsec, "odom"
-        p.pose.position.x, p.pose.position.y = self.person() if person_x is None else (person_x, 0.0)
-        p.pose.orientation.w = 1.0
-        self.person_pub.publish(p)
+        self.step_person(person_x)
         if extra is not None:
             extra()
         end = time.monotonic() + STEP
@@ -160,6 +156,16 @@ class Rig:
         self.x += self.v * STEP * math.cos(self.th)
         self.y += self.v * STEP * math.sin(self.th)
         self.th += self.w * STEP
+
+    def step_person(self, person_x: float | None = None) -> None:
+        PoseStamped = self.msgs[0]
+        now = self.now()
+        p = PoseStamped()
+        p.header.stamp.sec, p.header.stamp.nanosec = int(now), int(round((now % 1.0) * 1e9)) % 1_000_000_000
+        p.header.frame_id = "odom"
+        p.pose.position.x, p.pose.position.y = self.person() if person_x is None else (person_x, 0.0)
+        p.pose.orientation.w = 1.0
+        self.person_pub.publish(p)
 
     def run(self, seconds: float, **kw: Any) -> None:
         for _ in range(int(round(seconds / STEP))):
@@ -206,7 +212,11 @@ def test_no_lock_out_no_poisoning_and_bad_quaternions_refused() -> None:
             n_cmds = len(rig.cmds)
             rig.run(0.5, quat=(0.0, 0.0, 0.0, 0.0))
             w_quat = max(abs(c[3]) for c in rig.cmds[n_cmds:])
-            rig.run(1.5)
+            rig.run(1.0)
+            n_cmds = len(rig.cmds)
+            rig.run(0.5, person_x=math.nan, odom_dx=math.inf)  # non-finite inputs: refused
+            rig.run(3.0)
+            hostile = np.array([c[2:] for c in rig.cmds[n_cmds:]])
         finally:
             rig.close()
     log = out[0]
@@ -219,6 +229,9 @@ def test_no_lock_out_no_poisoning_and_bad_quaternions_refused() -> None:
     last = rig.diags[-1][3]
     assert int(last["rejected_odom_quaternion"]) >= 10 and int(last["reseeded_odom_gap"]) == 1, last
     assert int(last["rejected_person_absurd"]) >= 10, last
+    assert int(last["rejected_person_non_finite"]) >= 10 and int(last["rejected_odom_non_finite"]) >= 10, last
+    assert np.isfinite(hostile).all() and hostile[:, 0].max() <= CFG.limits.v_max
+    assert np.abs(hostile[:, 1]).max() <= CFG.limits.w_max and COMFORT_BAND[0] <= rig.rho() <= COMFORT_BAND[1]
     print(f"re-acquired {resumed[0] - back:.2f} s after odometry came back; back in band {in_band:.2f} s "
           f"after the 1e300 glitch; |w| {w_quat:.3f} rad/s under zero quaternions (before {w_before:.3f})")
 
@@ -272,18 +285,32 @@ def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
             rig.run(3.0, extra=lambda: (rig.obst_pub.publish(big) if round(rig.s * 100) % 10 == 0 else None))
             t2 = time.monotonic()
             rig.run(1.0)
+            n_sent = sent[0]
+
+            def pose_flood() -> None:
+                for _ in range(20):
+                    rig.step_person()
+                    sent[0] += 1
+
+            t3 = time.monotonic()
+            rig.run(3.0, extra=pose_flood)
+            t4 = time.monotonic()
+            pose_rate = (sent[0] - n_sent) / (t4 - t3)
         finally:
             rig.close()
     assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
     rate_quiet, gap_quiet = _cadence(rig.cmds, q0, q1)
     rate_small, gap_small = _cadence(rig.cmds, t0 + 0.5, t1)
     rate_big, gap_big = _cadence(rig.cmds, t1 + 0.5, t2)
+    rate_pose, gap_pose = _cadence(rig.cmds, t3 + 0.5, t4)
     print(f"quiet: {rate_quiet:.1f} cmd/s, longest gap {gap_quiet * 1e3:.0f} ms; flood {small_rate:.0f} Hz x 2000 centres: {rate_small:.1f} cmd/s, longest gap {gap_small * 1e3:.0f} ms; "
-          f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms")
+          f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms; "
+          f"person poses at {pose_rate:.0f} Hz: {rate_pose:.1f} cmd/s, longest gap {gap_pose * 1e3:.0f} ms")
     assert small_rate > 1000.0, small_rate  # the probe itself kept up a flood
     min_rate, max_gap = min(98.0, rate_quiet - 2.0), max(0.05, 1.5 * gap_quiet)
     assert rate_small >= min_rate and gap_small <= max_gap, (rate_small, gap_small, rate_quiet, gap_quiet)
     assert rate_big >= min_rate and gap_big <= max_gap, (rate_big, gap_big, rate_quiet, gap_quiet)
+    assert rate_pose >= min_rate and gap_pose <= max_gap, (rate_pose, gap_pose, rate_quiet, gap_quiet)
     assert COMFORT_BAND[0] <= rig.rho() <= COMFORT_BAND[1]
 
 

@@ -266,3 +266,15 @@ def test_pose_array_bytes_decode_and_garbage_is_refused() -> None:
         pose_array_xy(raw[:4] + b"\0" * 8 + b"\xff\xff\xff\x7f" + raw[16:])  # frame id length past the end
 
 
+
+
+def test_a_person_pose_flood_costs_a_gate_check_per_sample() -> None:
+    """Samples faster than person_max_rate are dropped before the filter: a flood at
+    2 kHz updates the track at most at that rate."""
+    loop = Loop()
+    loop.run(2.0)
+    pipe, t = loop.pipe, loop.t
+    updates = pipe.estimator.rejected
+    taken = sum(pipe.on_person(t + k * 0.0005, t + k * 0.0005, 0.0, False, t + 1.0) is None for k in range(2000))
+    assert taken == int(1.0 * SupervisorParams().person_max_rate) and pipe.estimator.rejected == updates
+    assert pipe.rejects["person_too_soon"] == 2000 - taken

@@ -76,7 +76,7 @@ class Pipeline:
         self.estimator = PersonEstimator(estimator or EstimatorParams())
         self.safety = SafetyLimiter(safety or SafetyParams(), cfg.limits, cfg.robot_radius)
         self.ctrl = AccompanyController(cfg)
-        self.person_gate = StampGate(sup_p.max_future, sup_p.reseed_after)
+        self.person_gate = StampGate(sup_p.max_future, sup_p.reseed_after, 1.0 / sup_p.person_max_rate)
         self.odom_gate = StampGate(sup_p.max_future, sup_p.reseed_after)
         self.history = OdomHistory()
         self.robot: Pose | None = None
@@ -285,6 +285,7 @@ class Pipeline:
         self.sup.p, self.sup.limits = supervisor, cfg.limits
         self.person_gate.max_future = self.odom_gate.max_future = supervisor.max_future
         self.person_gate.reseed_after = self.odom_gate.reseed_after = supervisor.reseed_after
+        self.person_gate.min_interval = 1.0 / supervisor.person_max_rate
         self.estimator.p = estimator
         prev = self.safety.limiter.prev
         self.safety = SafetyLimiter(safety, cfg.limits, cfg.robot_radius)

@@ -69,6 +69,8 @@ class SupervisorParams:
     max_coord: float = param(1.0e4, "refuse positions further than this from the odom origin (a broken or "
                              "hostile value, not a place)", "m", 1.0, 1.0e7)
     max_odom_rate: float = param(20.0, "refuse odometry velocities above this (m/s and rad/s)", "", 0.1, 1000.0)
+    person_max_rate: float = param(500.0, "person samples closer than 1/this to the last one taken are dropped "
+                                   "(a flood costs a gate check each, not a filter update)", "Hz", 10.0, 1.0e5)
     max_obstacles: int = param(64, "obstacles kept per update, nearest edge first (bounds the work per step)",
                                "", 1, 10000)
     clock_timeout: float = param(1.0, "wall time without a control step (a stopped /clock under use_sim_time) "
@@ -76,8 +78,8 @@ class SupervisorParams:
 
 
 #: reasons an input is refused; each is counted in diagnostics
-REASONS = ("non_finite", "absurd", "quaternion", "future", "out_of_order", "duplicate", "frame", "jump",
-           "no_odom_at_stamp")
+REASONS = ("non_finite", "absurd", "quaternion", "future", "out_of_order", "duplicate", "too_soon", "frame",
+           "jump", "no_odom_at_stamp")
 #: a quaternion whose norm is further than this from 1 is refused, a nearer one normalised
 QUATERNION_TOLERANCE = 0.1
 
@@ -100,9 +102,10 @@ class StampGate:
     increase among themselves, are a source that restarted its clock, not a fault: the
     gate takes that stream (``reseeded`` is set for the caller, ``reseeds`` counts)."""
 
-    def __init__(self, max_future: float, reseed_after: int = 10) -> None:
+    def __init__(self, max_future: float, reseed_after: int = 10, min_interval: float = 0.0) -> None:
         self.max_future = max_future
         self.reseed_after = reseed_after
+        self.min_interval = min_interval  # s; samples closer to the last one taken are dropped
         self.last: float | None = None
         self.rejects: collections.Counter[str] = collections.Counter()
         self.reseeds = 0
@@ -122,6 +125,8 @@ class StampGate:
             reason = "duplicate"
         elif self.last is not None and stamp < self.last:
             reason = "out_of_order"
+        elif self.last is not None and stamp - self.last < self.min_interval - 1e-6:  # 1 us: stamp rounding
+            reason = "too_soon"
         if reason in ("duplicate", "out_of_order"):
             consistent = self._behind_last is not None and stamp > self._behind_last
             self._behind = self._behind + 1 if consistent else 1

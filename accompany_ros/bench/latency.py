@@ -38,15 +38,16 @@ def measure(rate: float, duration: float) -> dict[str, Any]:
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     import os
 
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                           "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")})
     rclpy.init()
     node = Node("bench_latency")
     sent: list[float] = []
     got: list[float] = []
     step_p99: list[float] = []
-    pose_pub = node.create_publisher(PoseStamped, "/human/pose", qos_profile_sensor_data)
-    odom_pub = node.create_publisher(Odometry, "/odom", RELIABLE_QOS)
-    node.create_subscription(Twist, "/cmd_vel", lambda m: got.append(time.perf_counter()), RELIABLE_QOS)
+    pose_pub = node.create_publisher(PoseStamped, "human/pose", qos_profile_sensor_data)
+    odom_pub = node.create_publisher(Odometry, "odom", RELIABLE_QOS)
+    node.create_subscription(Twist, "cmd_vel", lambda m: got.append(time.perf_counter()), RELIABLE_QOS)
 
     def on_diag(m: DiagnosticArray) -> None:
         for st in m.status:
@@ -59,7 +60,7 @@ def measure(rate: float, duration: float) -> dict[str, Any]:
     ex.add_node(node)
     try:
         end = time.monotonic() + 15.0
-        while node.count_subscribers("/human/pose") == 0 and time.monotonic() < end:
+        while node.count_subscribers("human/pose") == 0 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         t0 = time.monotonic()
         k = 0

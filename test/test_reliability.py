@@ -154,9 +154,12 @@ def test_a_non_finite_control_step_is_reported_and_the_controller_restarts(monke
     loop.run(3.0)
     out = loop.pipe.ctrl.step(loop.t, loop.robot, (loop.v, loop.w), PersonState(loop.t, 0.0, 0.0, 1.0, 0.0, 0.0))
     monkeypatch.setattr(loop.pipe.ctrl, "step", lambda *a, **k: dataclasses.replace(out, v=math.nan))
-    loop.step()
+    changes = []
+    for _ in range(5):  # it stays "recovering" (one state change) while the steps fail
+        loop.step()
+        changes.append(loop.pipe.sup.state)
     t, v, w, state = loop.cmds[-1]
-    assert state is State.RECOVERING and math.isfinite(v) and loop.pipe.rejects["controller_non_finite"] == 1
+    assert changes == [State.RECOVERING] * 5 and math.isfinite(v) and loop.pipe.rejects["controller_non_finite"] == 5
     monkeypatch.undo()
     loop.step()
     assert loop.cmds[-1][3] in RUNNING and abs(loop.cmds[-1][1] - v) <= CFG.limits.a_max * DT + 1e-9

@@ -259,6 +259,7 @@ class Pipeline:
         self.sup.published(v, w)
         if out is not None:
             self.last_out = out
+            changed = self.sup.recovered() or changed
             changed = self.sup.set_avoiding(out.avoiding, now) or changed
         return Command(v, w, self.sup.state, changed, out, out is None)
 

@@ -243,9 +243,10 @@ class Supervisor:
         elif now - t_person > self.p.person_timeout:
             state = State.PERSON_LOST
         else:
-            # running: avoiding or not is refined after the step (set_avoiding)
-            state = prev if prev in RUNNING else State.ACCOMPANYING
-        run = state in RUNNING
+            # running: avoiding or not is refined after the step (set_avoiding); a
+            # recovering controller is tried again and stays "recovering" until a step works
+            state = prev if prev in (*RUNNING, State.RECOVERING) else State.ACCOMPANYING
+        run = state in (*RUNNING, State.RECOVERING)
         if not run and prev in RUNNING:
             self._need_reset = True
         reset = run and self._need_reset
@@ -261,6 +262,13 @@ class Supervisor:
         self.state = State.RECOVERING
         self._need_reset = True
         return changed
+
+    def recovered(self) -> bool:
+        """A step worked again after ``recovering``; True if the state changed."""
+        if self.state is not State.RECOVERING:
+            return False
+        self.state = State.ACCOMPANYING
+        return True
 
     def set_avoiding(self, avoiding: bool, now: float) -> bool:
         """Refine a running state after the step; True if the state changed. The

@@ -32,19 +32,21 @@ from rosbags.typesys import Stores, get_typestore
 from accompany_ros.nodes.common import StartError, declare, message_class, refuse_unknown_parameters, run
 
 #: what the demo, the evaluators and a Foxglove replay need, with their types (so
-#: recording can start before the publishers exist); other topics are typed from the graph
+#: recording can start before the publishers exist); other topics are typed from the
+#: graph. Relative, as the nodes' own names, so ``__ns:=/robot1`` records that robot; the
+#: bag keeps the resolved names (``/odom`` without a namespace)
 DEFAULT_TOPICS = {
-    "/human/pose": "geometry_msgs/msg/PoseStamped",
-    "/human/pose_truth": "geometry_msgs/msg/PoseStamped",
-    "/robot/pose_truth": "geometry_msgs/msg/PoseStamped",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/cmd_vel": "geometry_msgs/msg/TwistStamped",
-    "/obstacles": "geometry_msgs/msg/PoseArray",
+    "human/pose": "geometry_msgs/msg/PoseStamped",
+    "human/pose_truth": "geometry_msgs/msg/PoseStamped",
+    "robot/pose_truth": "geometry_msgs/msg/PoseStamped",
+    "odom": "nav_msgs/msg/Odometry",
+    "cmd_vel": "geometry_msgs/msg/TwistStamped",
+    "obstacles": "geometry_msgs/msg/PoseArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    "/controller/markers": "visualization_msgs/msg/MarkerArray",
+    "controller/markers": "visualization_msgs/msg/MarkerArray",
 }
 #: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
-BEST_EFFORT_TOPICS = ("/human/pose", "/obstacles")
+BEST_EFFORT_TOPICS = ("human/pose", "obstacles")
 DISCOVERY_POLL = 0.1  # s
 #: subscription queue: rides out a ~10 s stall of the recorder at 100 Hz (a 2 s stall lost 85 steps in
 #: the 2400 s soak with depth 100; the publishers' own depth 10 still bounds what a reliable stream keeps)
@@ -80,15 +82,17 @@ class RecordNode(Node):
         self.flush_period = float(declare(self, "flush_period", 0.5, "close the MCAP chunk this often [s]"))
         refuse_unknown_parameters(self)  # before the bag is created: a typo is the only line
         self.duration = opts.duration if opts.duration is not None else dur
-        types = dict(DEFAULT_TOPICS)
+        name = self.resolve_topic_name
+        types = {name(t): msgtype for t, msgtype in DEFAULT_TOPICS.items()}
         if opts.cmd_vel_twist:
-            types["/cmd_vel"] = "geometry_msgs/msg/Twist"
+            types[name("cmd_vel")] = "geometry_msgs/msg/Twist"
         for pair in opts.types or []:
             topic, sep, msgtype = pair.partition(":")
             if not sep:
                 raise StartError(f"--types expects topic:type, got {pair!r}")
-            types[topic] = msgtype
-        topics = opts.topics or list(DEFAULT_TOPICS)
+            types[name(topic)] = msgtype
+        self.best_effort = {name(t) for t in BEST_EFFORT_TOPICS}
+        topics = [name(t) for t in (opts.topics or list(DEFAULT_TOPICS))]
         self.types = {t: types[t] for t in topics if t in types}
         self._discover([t for t in topics if t not in self.types], opts.discovery_timeout)
 
@@ -127,7 +131,7 @@ class RecordNode(Node):
             raise StartError(f"no publisher (so no type) for {', '.join(missing)}; give --types topic:type")
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
-        best_effort = topic in BEST_EFFORT_TOPICS
+        best_effort = topic in self.best_effort
         qos = QoSProfile(
             history=QoSHistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
             reliability=QoSReliabilityPolicy.BEST_EFFORT if best_effort else QoSReliabilityPolicy.RELIABLE,

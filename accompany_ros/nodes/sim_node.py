@@ -13,7 +13,10 @@ its end stands still (or walks it again with ``loop``). ``config/sim_lockstep.ya
 switches to what tests and benches use: ``publish_clock`` (the sim owns ``/clock`` and
 stamps with sim time), ``lockstep`` (one step only after the command for the current
 step has arrived, or ``lockstep_timeout`` of wall time passed, so a run does not depend
-on CPU speed), ``rate_factor`` 0 (as fast as that goes) and ``exit_at_end``.
+on CPU speed), ``rate_factor`` 0 (as fast as that goes) and ``exit_at_end``. Without
+``publish_clock`` every step is stamped with the wall clock of the moment it is
+published (a sample's sim time kept as its offset from the step's), so stamps stay
+coherent with a wall-clock controller whether or not the sim keeps up with real time.
 """
 
 from __future__ import annotations
@@ -86,13 +89,14 @@ class SimNode(Node):
         self.person_waits = bool(declare(self, "person_waits", True,
                                          "in real time, the person starts walking with the first command"))
         self.publish_truth = bool(declare(self, "publish_truth", True, "publish the true person pose"))
-        person_topic = declare(self, "person_topic", "/human/pose", "person pose topic")
-        truth_topic = declare(self, "truth_topic", "/human/pose_truth", "true person pose topic")
-        robot_truth_topic = declare(self, "robot_truth_topic", "/robot/pose_truth",
+        # relative: ``__ns`` puts the whole robot under a namespace (/clock stays global)
+        person_topic = declare(self, "person_topic", "human/pose", "person pose topic")
+        truth_topic = declare(self, "truth_topic", "human/pose_truth", "true person pose topic")
+        robot_truth_topic = declare(self, "robot_truth_topic", "robot/pose_truth",
                                     "true robot pose topic (world frame, as motion capture gives it)")
-        odom_topic = declare(self, "odom_topic", "/odom", "odometry topic")
-        obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres topic")
-        cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
+        odom_topic = declare(self, "odom_topic", "odom", "odometry topic")
+        obstacles_topic = declare(self, "obstacles_topic", "obstacles", "obstacle centres topic")
+        cmd_topic = declare(self, "cmd_vel_topic", "cmd_vel", "velocity command topic")
         self.stamped = bool(declare(self, "cmd_vel_stamped", True, "cmd_vel is TwistStamped (false: Twist)"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
@@ -109,7 +113,6 @@ class SimNode(Node):
             raise StartError(str(err)) from err
         self.world = SimWorld(sc, sensor, world, self.base_p)
         self.world.hold_person = self.person_waits and not self.lockstep
-        self.wall_now = 0.0  # wall clock at the current step (s), for stamps in real time
         self.cmd = (0.0, 0.0)
         self.cmd_count = 0
         self.cmd_stamp = -1.0
@@ -154,12 +157,12 @@ class SimNode(Node):
         """Sim time t as a stamp: itself with /clock, else the wall clock of that moment
         (now minus how long ago t was in the sim), so a sim running late still stamps
         fresh odometry."""
-        sec_to_stamp(t if self.publish_clock else self.wall_now - (self.world.t - t), msg_stamp)
+        sec_to_stamp(t + self.offset, msg_stamp)
 
     def publish_step(self) -> None:
         w, t = self.world, self.world.t
-        if not self.publish_clock:
-            self.wall_now = float(self.get_clock().now().nanoseconds) * 1e-9
+        if not self.publish_clock:  # the wall clock now is this step's stamp
+            self.offset = float(self.get_clock().now().nanoseconds) * 1e-9 - t
         if w.odom_alive():
             o = Odometry()
             self._stamp(o.header.stamp, t)

@@ -20,7 +20,13 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    metres away by then, pull the command to the limits within a second).
 3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
    the last published command, so no command spike leaves the node even if the
-   controller was reset or produced NaN.
+   controller was reset or produced NaN. On the stop path (``braking``) the deceleration
+   allowed toward zero is at least ``emergency_decel``/``emergency_dw``, so a small
+   ``limits.a_max`` can slow an ordinary command but never a stop.
+
+All of ``safety.*`` (and ``limits.*``) are read-only once the node runs: they are set at
+start from the params file, and a peer on the network cannot switch them off or loosen
+them (``set_parameters`` is refused as read-only).
 
 Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
 obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
@@ -55,6 +61,10 @@ class SafetyParams:
     person_motion: bool = param(True, "count a person walking toward the robot against the stopping budget")
     resume_ramp: float = param(2.0, "after a re-acquisition or re-enable, the speed limits grow to full over this time"
                                " (0 = off)", "s", 0.0, 30.0)
+    emergency_decel: float = param(1.0, "the stop path brakes at least this hard, whatever limits.a_max", "m/s^2",
+                                   0.1, 50.0)
+    emergency_dw: float = param(3.0, "the stop path stops turning at least this hard, whatever limits.dw_max",
+                                "rad/s^2", 0.1, 100.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +94,8 @@ class SafetyLimiter:
         self.limits = limits
         self.robot_radius = robot_radius
         self.limiter = Limiter(limits, accel_limit=True)
+        self._brake_limits = dataclasses.replace(limits, a_max=max(limits.a_max, params.emergency_decel),
+                                                 dw_max=max(limits.dw_max, params.emergency_dw))
         self.limiter.reset(0.0, 0.0)  # a base starts at rest; the node resets to the measured velocity
         self.status = SafetyStatus(math.inf, "", math.inf, math.inf, False)
         self.scaled_steps = 0
@@ -125,9 +137,19 @@ class SafetyLimiter:
         w = min(max(w, -w_cap), w_cap)
         self._ramp = None if s >= 1.0 else (t, v0, w0)
         return v, w
+    def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:
+        """The velocity and acceleration limits alone (no robot pose to judge clearance by)."""
+        if not braking:
+            return self.limiter(*self._soft_start(v, w, dt), dt)
+        # the stop ramp only lowers |v| and |w|: the raised limits only let it fall faster
+        self.limiter.p = self._brake_limits
+        try:
+            return self.limiter(v, w, dt)
+        finally:
+            self.limiter.p = self.limits
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
-                 obstacles: NDArray[np.float64] = NO_OBSTACLES) -> tuple[float, float]:
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False) -> tuple[float, float]:
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
@@ -136,7 +158,7 @@ class SafetyLimiter:
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
-        return self.limiter(*self._soft_start(v, w, dt), dt)
+        return self.limit(v, w, dt, braking)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
                    obstacles: NDArray[np.float64]) -> float:

@@ -33,8 +33,9 @@ def test_nothing_in_config_points_outside_the_package() -> None:
 def test_recorder_defaults_are_the_published_topics() -> None:
     from accompany_ros.nodes.record_node import DEFAULT_TOPICS
 
-    assert set(DEFAULT_TOPICS) == PUBLISHED
-    assert DEFAULT_TOPICS["/cmd_vel"] == "geometry_msgs/msg/TwistStamped"
+    # relative names resolve under the recorder's namespace; at the root they are these
+    assert {t if t.startswith("/") else "/" + t for t in DEFAULT_TOPICS} == PUBLISHED
+    assert DEFAULT_TOPICS["cmd_vel"] == "geometry_msgs/msg/TwistStamped"
 
 
 def test_foxglove_layout_is_whole_and_shows_our_topics() -> None:

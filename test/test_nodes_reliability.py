@@ -410,14 +410,15 @@ def test_two_namespaced_robots_share_a_domain_without_crosstalk(tmp_path: Path) 
             ns = ["-r", f"__ns:=/robot{k}"]
             fh = (tmp_path / f"controller{k}.log").open("wb")
             procs.append(subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file",
-                                           str(config_dir() / "controller.yaml"), "-p", "cmd_vel_stamped:=true", *ns],
+                                           str(config_dir() / "controller.yaml"), "-p", "cmd_vel_stamped:=true",
+                                           "-p", "publish_idle:=true", *ns],  # a lockstep sim steps on each command
                                           env=env, stdout=fh, stderr=subprocess.STDOUT))
         sims = []
         for k, f in zip((1, 2), files, strict=True):
             fh = (tmp_path / f"sim{k}.log").open("wb")
             sims.append(subprocess.Popen([str(BIN / "sim"), "--ros-args", "-r", f"__ns:=/robot{k}", "-p", f"scenario:={f}",
                                           "-p", "source:=vicon", "-p", "publish_clock:=false", "-p", "lockstep:=true",
-                                          "-p", "cmd_vel_stamped:=true", "-p", "rate_factor:=1.0"],
+                                          "-p", "cmd_vel_stamped:=true", "-p", "rate_factor:=1.0", "-p", "exit_at_end:=true"],
                                          env=env, stdout=fh, stderr=subprocess.STDOUT))
         procs += sims
         for s in sims:

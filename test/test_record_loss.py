@@ -80,7 +80,11 @@ def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
         # messages published at least LOSS_BOUND before the kill: all must be there
         old = [k for k, t in marks if t < t_kill - LOSS_BOUND]
         assert old, (topic, marks)
-        must = set(range(0, max(old) + 1))
+        # from the first message the recorder had: a best-effort sample sent while the
+        # reader's side of discovery was still settling is not the flush's loss
+        first = min(got.get(topic, {0}))
+        assert first <= 10, (topic, first)
+        must = set(range(first, max(old) + 1))
         missing = must - got.get(topic, set())
         report[topic] = (len(must), len(got.get(topic, set())), len(missing))
         assert not missing, (topic, sorted(missing)[:10], report)

@@ -101,6 +101,7 @@ def other_type_on_topic(node: Node, topic: str, ours: str) -> list[str]:
     """One line per node that publishes or subscribes ``topic`` with a type other than
     ``ours`` (e.g. a base taking Twist where we send TwistStamped: DDS never matches them,
     so the base would silently get nothing)."""
+    topic = node.resolve_topic_name(topic)  # relative names read as the graph shows them
     lines = []
     for kind, infos in (("subscribes", node.get_subscriptions_info_by_topic(topic)),
                         ("publishes", node.get_publishers_info_by_topic(topic))):

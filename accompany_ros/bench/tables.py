@@ -8,7 +8,11 @@ V_RMS are the root mean square of the per-run values, T_uc and collisions their 
 
 ``v_rms_reduction[b]`` = 1 - mean over the four V_RMS entries (straight v, straight w,
 figure-8 v, figure-8 w) of ours / b's: each entry weighs the same, which makes the
-figure unit-free (v and w have different units).
+figure unit-free (v and w have different units). Every run starts at rest and V_RMS
+charges the first command's jump from it (u_prev = (0, 0)); admittance never makes that
+jump (its filter starts at the robot), PID and VSM do, and at 100 Hz that one sample
+dominates their V_RMS. ``v_rms_reduction_steady`` is the same figure with u_prev = None:
+V_RMS over the differences between the run's own commands, the jump from rest not charged.
 
 Table 4: one obstacle per trial on the robot's expected (LEFT) path of the figure-8,
 at a seeded random time in [PLACE_FROM, end - PLACE_MARGIN] s and a lateral offset
@@ -40,7 +44,7 @@ from accompany_ros.core.accompany import desired_pose
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial_verdict
 from accompany_ros.core.params import METHODS, ControllerConfig, config_dir, load_params_file
-from accompany_ros.sim.runner import run
+from accompany_ros.sim.runner import SENSING, run, run_sensing
 from accompany_ros.sim.scenario import Scenario
 
 PAPER_TABLE3 = {
@@ -82,9 +86,11 @@ def figure8_scenario(start_relative: tuple[float, float, float] = (0.0, 2.0, 0.0
                                "robot": {"start_relative": list(start_relative)}})
 
 
-def _run_metrics(job: tuple[Scenario, ControllerConfig, bool]) -> Metrics:
+def _run_metrics(job: tuple[Scenario, ControllerConfig, bool]) -> tuple[Metrics, Metrics]:
+    """The run's metrics with the first command charged from rest, and without it."""
     sc, cfg, accel = job
-    return run(sc, cfg, accel_limit=accel).metrics()
+    log = run(sc, cfg, accel_limit=accel)
+    return log.metrics(), log.metrics(u_prev=None)
 
 
 def _pool_map(fn: Any, jobs: list[Any], workers: int, progress: bool = False, desc: str = "") -> list[Any]:
@@ -114,11 +120,13 @@ def table3(cfg: ControllerConfig, accel_limit: bool, workers: int) -> dict[str, 
     runs: list[dict[str, Any]] = []
     for traj in ("straight", "figure8"):
         for method in METHODS:
-            ms: list[Metrics] = [m for (tr, me, _), m in zip(jobs, results, strict=False) if tr == traj and me == method]
+            both = [r for (tr, me, _), r in zip(jobs, results, strict=False) if tr == traj and me == method]
+            ms: list[Metrics] = [m for m, _ in both]
             runs.append({
                 "trajectory": traj, "method": method,
                 "e_rms": {k: rms(np.array([m.e_rms[k] for m in ms])) for k in ("rho", "alpha", "beta")},
                 "v_rms": {k: rms(np.array([m.v_rms[k] for m in ms])) for k in ("v", "w")},
+                "v_rms_steady": {k: rms(np.array([m.v_rms[k] for _, m in both])) for k in ("v", "w")},
                 "t_uc": float(sum(m.t_uc for m in ms)),
                 "collisions": int(sum(m.collisions for m in ms)),
                 "converged": all(m.converged for m in ms),
@@ -128,12 +136,16 @@ def table3(cfg: ControllerConfig, accel_limit: bool, workers: int) -> dict[str, 
                 "n_runs": len(ms),
             })
 
-    def entry(method: str) -> list[float]:
-        return [r["v_rms"][k] for r in runs if r["method"] == method for k in ("v", "w")]
+    def entry(method: str, key: str) -> list[float]:
+        return [r[key][k] for r in runs if r["method"] == method for k in ("v", "w")]
 
-    ours = entry("admittance")
-    reduction = {b: 1.0 - float(np.mean([o / t for o, t in zip(ours, entry(b), strict=False)])) for b in ("pid", "vsm")}
-    return {"rate_hz": cfg.rate_hz, "accel_limit": accel_limit, "runs": runs, "v_rms_reduction": reduction}
+    def reduction(key: str) -> dict[str, float]:
+        ours = entry("admittance", key)
+        return {b: 1.0 - float(np.mean([o / t for o, t in zip(ours, entry(b, key), strict=False)]))
+                for b in ("pid", "vsm")}
+
+    return {"rate_hz": cfg.rate_hz, "accel_limit": accel_limit, "runs": runs,
+            "v_rms_reduction": reduction("v_rms"), "v_rms_reduction_steady": reduction("v_rms_steady")}
 
 
 def expected_path(cfg: ControllerConfig, sc: Scenario, dt: float = 0.05) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -216,8 +228,9 @@ def _fmt_table3(res: dict[str, Any]) -> str:
         e, v = r["e_rms"], r["v_rms"]
         lines.append(f"{r['trajectory']:10} {r['method']:10} {e['rho']:7.3f} {e['alpha']:8.3f} {e['beta']:7.3f} "
                      f"{v['v']:7.4f} {v['w']:7.4f} {r['t_uc']:5.2f}  | {p[0]:.3f}/{p[1]:.3f}/{p[2]:.3f}, {p[3]:.3f}/{p[4]:.3f}, {p[5]:.1f}")
-    red = res["v_rms_reduction"]
-    lines.append(f"V_RMS reduction vs PID {red['pid']:.1%} (paper 69.6%), vs VSM {red['vsm']:.1%} (paper 67.1%)")
+    red, steady = res["v_rms_reduction"], res["v_rms_reduction_steady"]
+    lines.append(f"V_RMS reduction vs PID {red['pid']:.1%} (paper 69.6%), vs VSM {red['vsm']:.1%} (paper 67.1%); "
+                 f"steady (first command from rest not charged): vs PID {steady['pid']:.1%}, vs VSM {steady['vsm']:.1%}")
     return "\n".join(lines)
 
 
@@ -274,8 +287,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         cfg = dataclasses.replace(cfg, method=args.method)
     if args.avoidance:
         cfg = dataclasses.replace(cfg, avoidance=args.avoidance)
-    m = run(sc, cfg).metrics()
-    d = {"scenario": sc.name, "method": cfg.method, "avoidance": cfg.avoidance, "rate_hz": cfg.rate_hz, **m.to_dict()}
+    m = run_sensing(sc, cfg, args.sensing).metrics()
+    d = {"scenario": sc.name, "method": cfg.method, "avoidance": cfg.avoidance, "sensing": args.sensing,
+         "rate_hz": cfg.rate_hz, **m.to_dict()}
     if args.json:
         print(json.dumps(d))
     else:
@@ -308,6 +322,9 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML (see config/scenarios/)")
     p.add_argument("--method", choices=METHODS)
     p.add_argument("--avoidance", choices=AVOIDANCE)
+    p.add_argument("--sensing", choices=SENSING, default="vicon",
+                   help="how the controller sees the person: a pose source through the robot's estimator "
+                        "and supervisor (default vicon), or truth (the true person state, as in the paper's tables)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_run)
 

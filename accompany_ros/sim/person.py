@@ -6,6 +6,7 @@ Every model gives :meth:`state(t) <PersonModel.state>`: position, walking direct
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Protocol
@@ -100,6 +101,24 @@ def figure8_points(center: tuple[float, float] = (4.5, -4.75), a: float = 3.5, b
     return np.vstack([lap] * laps + [lap[:1]])
 
 
+@functools.lru_cache(maxsize=8)
+def read_tracks(path: Path) -> dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Every track of an ETH/UCY ``frame id x y`` file: id -> (times in s, (N, 2) positions),
+    time-ordered; read once per process (a bench runs hundreds of tracks of one file)."""
+    try:
+        data = np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError) as err:
+        raise PersonModelError(f"cannot read track file {path}: {err}") from err
+    if data.shape[1] < 4:
+        raise PersonModelError(f"{path}: expected 'frame id x y' columns")
+    out = {}
+    for tid in np.unique(data[:, 1]):
+        rows = data[data[:, 1] == tid]
+        rows = rows[np.argsort(rows[:, 0])]
+        out[int(tid)] = (rows[:, 0] * ETH_UCY_SECONDS_PER_FRAME, rows[:, 2:4])
+    return out
+
+
 class TrackWalk:
     """Replay of a real pedestrian track (``frame id x y`` file, ETH/UCY format),
     interpolated with a Catmull-Rom spline (C1, passes through every sample), shifted so
@@ -122,17 +141,11 @@ class TrackWalk:
 
     @classmethod
     def from_file(cls, path: Path, track_id: int, origin: tuple[float, float] | None = None) -> TrackWalk:
-        try:
-            data = np.loadtxt(path, ndmin=2)
-        except (OSError, ValueError) as err:
-            raise PersonModelError(f"cannot read track file {path}: {err}") from err
-        if data.shape[1] < 4:
-            raise PersonModelError(f"{path}: expected 'frame id x y' columns")
-        rows = data[data[:, 1] == track_id]
-        if len(rows) == 0:
+        tracks = read_tracks(Path(path))
+        if track_id not in tracks:
             raise PersonModelError(f"{path}: no track with id {track_id}")
-        rows = rows[np.argsort(rows[:, 0])]
-        return cls(rows[:, 0] * ETH_UCY_SECONDS_PER_FRAME, rows[:, 2:4], origin)
+        t, xy = tracks[track_id]
+        return cls(t, xy, origin)
 
     def _spline(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         t = min(max(t, 0.0), self.duration)

@@ -27,7 +27,10 @@ from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.scenario import Scenario
-from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
+from accompany_ros.sim.world import SOURCES, SensorParams, SimWorld, WorldParams
+
+#: how the controller sees the person: a sim pose source through the robot's chain, or the truth
+SENSING = (*SOURCES, "truth")
 
 
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
@@ -102,3 +105,17 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
         if i < n - 1:
             world.step(cmd.v, cmd.w)
     return _trajectory(log, sc, cfg)
+
+
+def run_sensing(sc: Scenario, cfg: ControllerConfig, sensing: str, seed: int | None = None,
+                sensor: SensorParams | None = None) -> Trajectory:
+    """One scenario as the robot would see it: ``sensing`` is a pose source of
+    :data:`SENSING` (:func:`run_sensed`, the node's pipeline) or ``truth`` (:func:`run`, the
+    true person state straight into the controller, as in the paper's tables). ``sensor``
+    overrides the source's parameters (noise, faults); its ``source`` field is replaced."""
+    if sensing == "truth":
+        return run(sc, cfg)
+    if sensing not in SOURCES:
+        raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
+    sensor = dataclasses.replace(sensor or SensorParams(), source=sensing)
+    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed)

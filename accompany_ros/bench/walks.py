@@ -1,0 +1,159 @@
+"""``accompany bench walks``: every real pedestrian walk of a set of ETH/UCY files,
+admittance against PID and VSM following, side by side.
+
+Selection: every track with at least MIN_DURATION of track and MIN_WALKED of walking
+(the length of its 2.5 Hz steps faster than ``sim.person.STANDING``); the rule reads
+only the motion, never a track id, and the same configuration runs every track (no
+per-track tuning). Each track runs on both sides with the robot starting ROBOT_OFFSET
+beside the person, facing their first walking direction, for each method, through the
+chosen sensing (default ``vicon``: the sim world's pose source into the robot's runtime
+pipeline; ``truth``: the true person state into the controller). A run lasts the
+track plus the runner's 5 s after the person's last sample.
+
+Per method: the fraction of runs with T_uc 0, summed T_uc, the closest approach to the
+person over all runs, the medians of the per-run E_RMS and V_RMS, and the worst runs
+(most T_uc, then closest approach) named by file, track and side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from accompany_ros.bench import tables
+from accompany_ros.core.errors import AccompanyError
+from accompany_ros.core.metrics import INTIMATE
+from accompany_ros.core.params import METHODS, ControllerConfig, config_dir
+from accompany_ros.sim.person import STANDING, read_tracks
+from accompany_ros.sim.runner import SENSING, run_sensing
+from accompany_ros.sim.scenario import Scenario
+
+#: shortest track taken, s
+MIN_DURATION = 12.0
+#: least walking (steps faster than STANDING) taken, m
+MIN_WALKED = 5.0
+#: the robot starts this far beside the person, on the accompanying side, m
+ROBOT_OFFSET = 2.0
+#: worst runs named per method
+WORST = 5
+#: the default pedestrian files: the shared data folder next to the project checkout
+DEFAULT_FOLDER = config_dir().parent.parent / "shared" / "data" / "pedestrians"
+DEFAULT_FILES = ("biwi_hotel.txt", "crowds_zara01.txt")
+
+
+class WalksError(AccompanyError):
+    """Pedestrian files missing or unreadable."""
+
+
+def select_tracks(path: Path) -> list[int]:
+    """Ids of the tracks in ``path`` with MIN_DURATION of track and MIN_WALKED of walking."""
+    out = []
+    for tid, (t, xy) in read_tracks(path).items():
+        step = np.hypot(*np.diff(xy, axis=0).T)
+        dt = np.diff(t)
+        walked = float(np.sum(step[step > STANDING * dt]))
+        if t[-1] - t[0] >= MIN_DURATION and walked >= MIN_WALKED:
+            out.append(tid)
+    return out
+
+
+def track_scenario(path: Path, track_id: int, side: str) -> Scenario:
+    offset = ROBOT_OFFSET if side == "left" else -ROBOT_OFFSET
+    return Scenario.from_dict({
+        "name": f"{path.stem}#{track_id}", "duration": 1e6, "side": side,
+        "person": {"model": "track", "file": str(path), "track_id": track_id, "origin": [0.0, 0.0]},
+        "robot": {"start_relative": [0.0, offset, 0.0]}})
+
+
+def _job(job: tuple[str, int, str, str, ControllerConfig, str]) -> dict[str, Any]:
+    path, tid, side, method, cfg, sensing = job
+    sc = track_scenario(Path(path), tid, side)
+    m = run_sensing(sc, dataclasses.replace(cfg, method=method), sensing).metrics()
+    return {"file": Path(path).name, "track": tid, "side": side, "method": method, "duration_s": m.duration_s,
+            "t_uc": m.t_uc, "min_person_distance": m.min_person_distance, "e_rms": m.e_rms, "v_rms": m.v_rms,
+            "converged": m.converged}
+
+
+def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    t_uc = np.array([r["t_uc"] for r in runs])
+    worst = sorted(runs, key=lambda r: (-r["t_uc"], r["min_person_distance"]))[:WORST]
+    return {
+        "runs": len(runs),
+        "t_uc_zero_frac": float(np.mean(t_uc == 0.0)),
+        "t_uc_sum": float(np.sum(t_uc)),
+        "min_person_distance": float(min(r["min_person_distance"] for r in runs)),
+        "closer_than_intimate": int(sum(r["min_person_distance"] < INTIMATE for r in runs)),
+        "e_rms_median": {k: float(np.median([r["e_rms"][k] for r in runs])) for k in ("rho", "alpha", "beta")},
+        "v_rms_median": {k: float(np.median([r["v_rms"][k] for r in runs])) for k in ("v", "w")},
+        "worst": [{"file": r["file"], "track": r["track"], "side": r["side"], "t_uc": r["t_uc"],
+                   "min_person_distance": r["min_person_distance"]} for r in worst],
+    }
+
+
+def walks(files: list[Path], cfg: ControllerConfig, sensing: str, workers: int,
+          methods: tuple[str, ...] = METHODS) -> dict[str, Any]:
+    """The bench's result (see the module docstring)."""
+    tracks = [(p, tid) for p in files for tid in select_tracks(p)]
+    if not tracks:
+        raise WalksError(f"no track in {', '.join(map(str, files))} has {MIN_DURATION:.0f} s and "
+                         f"{MIN_WALKED:.0f} m of walking")
+    jobs = [(str(p), tid, side, m, cfg, sensing) for p, tid in tracks for side in ("left", "right") for m in methods]
+    runs = tables._pool_map(_job, jobs, workers)
+    return {"tracks": len(tracks), "sensing": sensing, "files": [p.name for p in files], "runs": runs,
+            "methods": {m: _summary([r for r in runs if r["method"] == m]) for m in methods}}
+
+
+def format_walks(res: dict[str, Any]) -> str:
+    ms = res["methods"]
+    cols = list(ms)
+    rows = [
+        ("runs", lambda s: f"{s['runs']}"),
+        ("runs with T_uc 0", lambda s: f"{s['t_uc_zero_frac']:.1%}"),
+        ("summed T_uc (s)", lambda s: f"{s['t_uc_sum']:.1f}"),
+        ("closest approach (m)", lambda s: f"{s['min_person_distance']:.2f}"),
+        (f"runs closer than {INTIMATE} m", lambda s: f"{s['closer_than_intimate']}"),
+        ("E_RMS rho median (m)", lambda s: f"{s['e_rms_median']['rho']:.3f}"),
+        ("E_RMS alpha median (rad)", lambda s: f"{s['e_rms_median']['alpha']:.3f}"),
+        ("E_RMS beta median (rad)", lambda s: f"{s['e_rms_median']['beta']:.3f}"),
+        ("V_RMS v median", lambda s: f"{s['v_rms_median']['v']:.4f}"),
+        ("V_RMS w median", lambda s: f"{s['v_rms_median']['w']:.4f}"),
+    ]
+    lines = [f"Real walks: {res['tracks']} tracks of {', '.join(res['files'])}, both sides, "
+             f"sensing {res['sensing']}",
+             f"{'':26}" + "".join(f"{c:>12}" for c in cols)]
+    lines += [f"{label:26}" + "".join(f"{fn(ms[c]):>12}" for c in cols) for label, fn in rows]
+    for c in cols:
+        worst = ", ".join(f"{w['file']}#{w['track']} {w['side']} ({w['t_uc']:.1f} s, {w['min_person_distance']:.2f} m)"
+                          for w in ms[c]["worst"] if w["t_uc"] > 0.0 or w["min_person_distance"] < INTIMATE)
+        lines.append(f"worst {c}: {worst or 'none out of the band'}")
+    return "\n".join(lines)
+
+
+def add_walks_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sensing", choices=SENSING, default="vicon",
+                        help="how the controller sees the person (default vicon, the robot's chain)")
+    parser.add_argument("--files", nargs="+", type=Path,
+                        help=f"ETH/UCY 'frame id x y' files (default: {', '.join(DEFAULT_FILES)} in {DEFAULT_FOLDER})")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    parser.set_defaults(func=run_walks)
+
+
+def run_walks(args: argparse.Namespace) -> int:
+    files = args.files or [DEFAULT_FOLDER / f for f in DEFAULT_FILES]
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        raise WalksError(f"pedestrian file(s) not found: {', '.join(missing)}")
+    workers = args.workers or (os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    res = walks(files, tables.default_config(), args.sensing, workers)
+    res["elapsed_s"] = round(time.perf_counter() - t0, 1)
+    print(json.dumps(res) if args.json else format_walks(res) + f"\n({res['elapsed_s']} s on {workers} workers)")
+    return 0

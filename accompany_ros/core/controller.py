@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, desired_pose, desired_velocity, predict
+from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, desired_pose, desired_velocity, predict, zeta
 from accompany_ros.core.admittance import AdmittanceFilter
 from accompany_ros.core.avoidance import clear_target
 from accompany_ros.core.avoidance.apf import apf_term
@@ -24,11 +24,21 @@ from accompany_ros.core.avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvo
 from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
+from accompany_ros.core.geometry import wrap
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
+
+#: the robot counts as accompanying (may change sides from then on) within this of rho_d, m
+ENGAGED_RHO = 0.2
+#: ... and this of alpha_d, rad
+ENGAGED_ALPHA = math.pi / 4.0
+#: it changes sides once it is this far across the person's walking line, m
+SIDE_SWITCH_LATERAL = 0.3
+#: ... and within this distance of the person, m
+SIDE_SWITCH_RANGE = 2.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +52,7 @@ class ControlOutput:
     force: tuple[float, float]
     sigma_active: bool
     avoiding: bool
+    side: str = "left"  # the side accompanied at this step (AccompanyController.side)
 
 
 class AccompanyController:
@@ -54,9 +65,14 @@ class AccompanyController:
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
         self.t_prev: float | None = None
+        self.side = cfg.side
+        self.engaged = False
 
     def reset(self) -> None:
+        """Start over; the side is kept (the robot is still where it was), and it must
+        be reached again before the side may change (see :meth:`_update_side`)."""
         self.t_prev = None
+        self.engaged = False
         self.admittance.initialised = False
         self.inner.reset()
         self.limiter.prev = None
@@ -78,8 +94,10 @@ class AccompanyController:
         dt = 1.0 / cfg.rate_hz if self.t_prev is None else t - self.t_prev
         first = self.t_prev is None
         self.t_prev = t
-        xd = desired_pose(person, cfg.side, cfg.rho_d)
-        xd_vel = desired_velocity(person, cfg.side, cfg.rho_d)
+        self._update_side(robot, person)
+        side = self.side
+        xd = desired_pose(person, side, cfg.rho_d)
+        xd_vel = desired_velocity(person, side, cfg.rho_d)
         dv, dw = self._avoidance(robot, obstacles, person)
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
@@ -105,7 +123,38 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0)
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, side)
+
+    def _update_side(self, robot: Pose, person: PersonState) -> None:
+        """The side-change rule (the one place that decides a change of formation).
+
+        A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
+        desired pose once) and then finds itself more than SIDE_SWITCH_LATERAL across
+        the person's walking line, within SIDE_SWITCH_RANGE of them, takes that side:
+        the person turned about or walked back past it, and going round to the old side
+        means crossing in front of them or through their intimate zone; with a robot
+        that may not reverse it also means a loop. The 2 x SIDE_SWITCH_LATERAL band
+        about the walking line is the hysteresis (heading noise never flips the side),
+        and the rule never acts before the robot has reached its side, so a start on
+        the wrong side (the paper's Fig. 5 starts) still goes to the configured side.
+        The admittance reference restarts at the robot's pose and velocity (no jump in
+        the command); keeping it continuous kept it where the turn had swung it, on the
+        old side, and the robot drove through the person to get there.
+        """
+        cfg = self.cfg
+        rho, alpha, _ = zeta(robot, person)
+        if not self.engaged:
+            self.engaged = abs(rho - cfg.rho_d) <= ENGAGED_RHO and \
+                abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA
+            return
+        lateral = rho * math.sin(alpha) * (1.0 if self.side == "left" else -1.0)  # > 0 on our side
+        if lateral >= -SIDE_SWITCH_LATERAL or rho > SIDE_SWITCH_RANGE:
+            return
+        self.side = "right" if self.side == "left" else "left"
+        # the admittance reference restarts at the robot, as at the start: before the
+        # change it swung round with the person's turn toward the old side's pose
+        self.admittance.initialised = False
+        self.bd.reset()
 
     def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg
@@ -113,7 +162,7 @@ class AccompanyController:
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
             return self.bd(robot, obstacles, cfg.robot_radius,
-                           lambda: predict(person, cfg.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
+                           lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

@@ -14,7 +14,9 @@ constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 H
 A target less than HOLD_RADIUS behind the robot while the reference stands still (a
 person who has stopped, the robot or the estimate overshooting the stop) is held rather
 than steered to: with no reverse allowed (v_min = 0) the PD would turn the robot round
-and drive a loop; it only aligns its heading (sigma, when enabled).
+and drive a loop; it only aligns its heading (sigma, when enabled). A standing
+reference further behind is reached by turning on the spot to face it (v is 0 while
+e_x < 0) and driving straight to it, then turning on the spot to the person's heading.
 
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
@@ -33,10 +35,10 @@ from accompany_ros.core.params import InnerLoopParams
 
 #: below this reference speed a target just behind the robot is held, not driven to, m/s
 HOLD_SPEED = 0.2
-#: "just behind": within this distance, m. A robot that decelerates after a person who
-#: stopped ends up to ~0.5 m past its target under sensing latency; at 0.5 m it drove
-#: a loop round (2.3 rad off the person's heading at the figure-8's end)
-HOLD_RADIUS = 1.0
+#: "just behind": within this distance, m (well inside the comfort band's 0.2 m about
+#: rho_d); further behind, the robot turns on the spot toward the target and drives
+#: straight to it (a PD arc at 0.5 m drove a loop round the person)
+HOLD_RADIUS = 0.15
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,10 +80,17 @@ class InnerLoop:
         sigma = p.kpth * wrap(ref.th - robot.th) if sigma_on else 0.0
         v = p.kpv * e_x + p.kdv * de_x
         w = p.kpw * e_y + p.kdw * de_y + sigma
-        if e_x < 0.0 and math.hypot(e_x, e_y) < HOLD_RADIUS and math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED:
-            # a target a few cm behind a standing reference: a robot that may not reverse
-            # would turn round and drive a loop to reach it; hold and only align the heading
-            w = sigma
+        if e_x < 0.0 and math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED:
+            if math.hypot(e_x, e_y) < HOLD_RADIUS:
+                # a target a few cm behind a standing reference: a robot that may not
+                # reverse would turn round and drive a loop to reach it; hold and only
+                # align the heading
+                w = sigma
+            else:
+                # further behind (the robot overshot a person who stopped, or the person
+                # turned): turn on the spot to face it, then drive straight to it. Holding
+                # parked the robot up to 1 m past its place; the PD's arc drove a loop
+                w = p.kpw * wrap(math.atan2(e_y, e_x))
         if p.feedforward:
             v += ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
             w += ref_vel[2]

@@ -53,11 +53,12 @@ STILL_SPEED = 0.02  # m/s, |v| below this counts as not moving
 Array = NDArray[np.float64]
 
 
-def errors(robot: Array, person: Array, side: str, rho_d: float) -> Array:
-    """(N, 3) zeta - zeta_d, angles wrapped."""
+def errors(robot: Array, person: Array, side: str | Array, rho_d: float) -> Array:
+    """(N, 3) zeta - zeta_d, angles wrapped; ``side`` is the accompanying side, or the
+    per-sample alpha_d (N,) of a controller that changed sides."""
     z = zeta_arrays(robot, person)
     z[:, 0] -= rho_d
-    z[:, 1] = wrap_array(z[:, 1] - alpha_desired(side))
+    z[:, 1] = wrap_array(z[:, 1] - (alpha_desired(side) if isinstance(side, str) else side))
     z[:, 2] = wrap_array(z[:, 2])
     return z
 
@@ -133,7 +134,7 @@ def count_contacts(t: Array, clear: Array) -> int:
     return int(np.sum(hit[1:] & ~hit[:-1]) + (1 if len(hit) and hit[0] else 0))
 
 
-def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str, rho_d: float,
+def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str | Array, rho_d: float,
             obstacles: Array | None = None, robot_radius: float = 0.3,
             u_prev: tuple[float, float] | None = None) -> Metrics:
     """All metrics of one run."""
@@ -203,7 +204,7 @@ class TrialVerdict:
     t_return: float  # s from the closest approach to the start of the held return, nan if never
 
 
-def trial_verdict(t: Array, robot: Array, person: Array, side: str, rho_d: float,
+def trial_verdict(t: Array, robot: Array, person: Array, side: str | Array, rho_d: float,
                   obstacles: Array, robot_radius: float) -> TrialVerdict:
     """P_fail's per-trial rule (see module docstring)."""
     clear = clearance(robot[:, :2], obstacles, robot_radius)

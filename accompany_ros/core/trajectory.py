@@ -32,6 +32,12 @@ class Trajectory:
     robot_radius: float = 0.3
     desired: Array | None = None
     reference: Array | None = None
+    alpha_d: Array | None = None  # (N,) per-sample alpha_d where the controller changed sides
+
+    @property
+    def sides(self) -> str | Array:
+        """What the metrics compare alpha with: the per-sample alpha_d, else the side."""
+        return self.side if self.alpha_d is None else self.alpha_d
 
     @property
     def commands_only(self) -> bool:
@@ -41,5 +47,5 @@ class Trajectory:
         """All metrics; ``u_prev`` is the command before the first sample (a run starts at rest)."""
         if self.commands_only:
             raise ValueError("a command-only trajectory has no accompanying metrics")
-        return compute(self.t, self.robot, self.person, self.cmd, self.side, self.rho_d,
+        return compute(self.t, self.robot, self.person, self.cmd, self.sides, self.rho_d,
                        self.obstacles, self.robot_radius, u_prev=u_prev)

@@ -19,6 +19,14 @@ from accompany_ros.core.errors import AccompanyError
 
 #: below this speed the walking direction is held, m/s
 STANDING = 0.2
+#: a standing person walks again above this speed (hysteresis against STANDING), m/s
+WALKING = 0.3
+#: on stopping, the direction of this last stretch walked is held, m
+STOP_STRETCH = 0.3
+#: fastest a person turns their walking direction, rad/s (a turn-about takes about 1 s)
+MAX_TURN_RATE = math.pi
+#: step of the precomputed walking direction of a track, s
+HEADING_STEP = 0.01
 #: ETH/UCY frame numbers step by 10 per 0.4 s
 ETH_UCY_SECONDS_PER_FRAME = 0.04
 
@@ -134,10 +142,8 @@ class TrackWalk:
         self.dt = float(np.median(np.diff(self.t)))
         pad = np.vstack([2 * self.xy[0] - self.xy[1], self.xy, 2 * self.xy[-1] - self.xy[-2]])
         self._pad = pad
-        speed = np.hypot(*np.gradient(self.xy, self.t, axis=0).T)
-        moving = np.flatnonzero(speed > STANDING)
-        v0 = np.gradient(self.xy, self.t, axis=0)[moving[0] if len(moving) else 0]
-        self._th0 = math.atan2(v0[1], v0[0])
+        self._ts = np.arange(0.0, self.duration + HEADING_STEP, HEADING_STEP)
+        self._th = self._walking_direction(self._ts)
 
     @classmethod
     def from_file(cls, path: Path, track_id: int, origin: tuple[float, float] | None = None) -> TrackWalk:
@@ -157,28 +163,51 @@ class TrackWalk:
         vel = 0.5 * ((-p0 + p2) + 2 * (2 * p0 - 5 * p1 + 4 * p2 - p3) * u + 3 * (-p0 + 3 * p1 - 3 * p2 + p3) * u**2) / h
         return pos, vel
 
+    def _walking_direction(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The walking direction at ``ts`` (unwrapped), computed once in time order.
+
+        The spline's direction of motion while walking; standing below STANDING and
+        walking again only above WALKING (a shuffle about one threshold flipped the
+        direction back and forth); while standing, the direction of the last
+        STOP_STRETCH walked (the spline's direction as it slows down is that of the
+        last few centimetres, noise of the 2.5 Hz track); and it turns at most at
+        MAX_TURN_RATE, as a body does: the raw direction stepped by up to 3.1 rad in one
+        10 ms step where a person reversed or restarted. Before the first walk: the
+        first walking direction."""
+        pos = np.array([self._spline(float(t))[0] for t in ts])
+        vel = np.array([self._spline(float(t))[1] for t in ts])
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        raw = np.arctan2(vel[:, 1], vel[:, 0])
+        walking = np.flatnonzero(speed > WALKING)
+        th = float(raw[walking[0]]) if len(walking) else 0.0
+        moving, target = False, th
+        out = np.empty(len(ts))
+        max_step = MAX_TURN_RATE * HEADING_STEP
+        for i in range(len(ts)):
+            if moving and speed[i] < STANDING:
+                moving = False
+                # hold the direction of the last STOP_STRETCH walked
+                j = i
+                while j > 0 and math.hypot(*(pos[i] - pos[j])) < STOP_STRETCH:
+                    j -= 1
+                d = pos[i] - pos[j]
+                if math.hypot(d[0], d[1]) > 0.0:
+                    target = math.atan2(d[1], d[0])
+            elif not moving and speed[i] > WALKING:
+                moving = True
+            if moving:
+                target = float(raw[i])
+            step = math.atan2(math.sin(target - th), math.cos(target - th))
+            th += min(max(step, -max_step), max_step)
+            out[i] = th
+        return out
+
     def state(self, t: float) -> PersonState:
         pos, vel = self._spline(t)
         if t > self.duration:
             vel = np.zeros(2)
-        speed = math.hypot(vel[0], vel[1])
-        # heading from the direction of motion, held while standing
-        th = math.atan2(vel[1], vel[0]) if speed > STANDING else self._heading_before(t)
-        h = 0.05
-        p_a, v_a = self._spline(t - h)
-        p_b, v_b = self._spline(t + h)
-        w = 0.0
-        if speed > STANDING and math.hypot(*v_a) > STANDING and math.hypot(*v_b) > STANDING:
-            dth = math.atan2(v_b[1], v_b[0]) - math.atan2(v_a[1], v_a[0])
-            w = math.atan2(math.sin(dth), math.cos(dth)) / (2 * h)
-        return PersonState(float(pos[0]), float(pos[1]), th, float(vel[0]), float(vel[1]), w)
-
-    def _heading_before(self, t: float) -> float:
-        """Last walking direction before ``t`` (or the first one)."""
-        k = min(int(np.searchsorted(self.t, t)), len(self.t) - 1)
-        while k > 0:
-            d = self.xy[k] - self.xy[k - 1]
-            if math.hypot(d[0], d[1]) / self.dt > STANDING:
-                return math.atan2(d[1], d[0])
-            k -= 1
-        return self._th0
+        th = float(np.interp(t, self._ts, self._th))
+        k = min(max(int(t / HEADING_STEP), 0), len(self._ts) - 2)
+        w = float(self._th[k + 1] - self._th[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0
+        return PersonState(float(pos[0]), float(pos[1]), math.atan2(math.sin(th), math.cos(th)),
+                           float(vel[0]), float(vel[1]), w)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
@@ -45,7 +46,7 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
     ctrl = AccompanyController(cfg, accel_limit)
     p0 = person_model.state(0.0)
     robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(p0))
-    log = np.zeros((n, 13))
+    log = np.zeros((n, 14))
     for i in range(n):
         t = i * dt
         ps = person_model.state(t)
@@ -55,14 +56,16 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
         if safety is not None:
             v, w = safety(v, w, dt, pose, ps, scenario.obstacles)
         log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
-                  out.desired.x, out.desired.y, out.reference.x, out.reference.y)
+                  out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side))
         robot.step(v, w, dt)
     return _trajectory(log, scenario, cfg)
 
 
 def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig) -> Trajectory:
-    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y)."""
-    return Trajectory(
+    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y, alpha_d)."""
+    alpha_d = log[:, 13]
+    changed = bool(np.any(alpha_d != alpha_desired(sc.side)))
+    return Trajectory(alpha_d=alpha_d if changed else None,
         t=log[:, 0], robot=log[:, 1:4], person=log[:, 4:7], cmd=log[:, 7:9],
         desired=np.column_stack([log[:, 9:11], log[:, 6]]),
         reference=np.column_stack([log[:, 11:13], log[:, 3]]),
@@ -90,7 +93,8 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
     pipe = Pipeline(cfg, supervisor, estimator, safety)
     pipe.set_obstacles(sc.obstacles)
     n = int(round(world.duration * world.world.step_hz)) + 1
-    log = np.zeros((n, 13))
+    log = np.zeros((n, 14))
+    side = alpha_desired(sc.side)
     for i in range(n):
         t, robot = world.t, world.robot
         pipe.on_odom(t, robot, world.base.v, world.base.w, t)
@@ -101,7 +105,8 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
         out = cmd.output
         d = (math.nan, math.nan) if out is None else (out.desired.x, out.desired.y)
         ref = (math.nan, math.nan) if out is None else (out.reference.x, out.reference.y)
-        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref)
+        side = side if out is None else alpha_desired(out.side)  # the stop ramp keeps the last side
+        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref, side)
         if i < n - 1:
             world.step(cmd.v, cmd.w)
     return _trajectory(log, sc, cfg)

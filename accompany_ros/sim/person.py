@@ -25,6 +25,10 @@ WALKING = 0.3
 STOP_STRETCH = 0.3
 #: fastest a person turns their walking direction, rad/s (a turn-about takes about 1 s)
 MAX_TURN_RATE = math.pi
+#: the walking direction of a track is that of its path over this far either side, m
+HALF_CHORD = 0.4
+#: deceleration past a track's last sample, m/s^2 (as PathWalk's final stop)
+TRACK_END_DECEL = 1.0
 #: step of the precomputed walking direction of a track, s
 HEADING_STEP = 0.01
 #: ETH/UCY frame numbers step by 10 per 0.4 s
@@ -130,7 +134,8 @@ def read_tracks(path: Path) -> dict[int, tuple[NDArray[np.float64], NDArray[np.f
 class TrackWalk:
     """Replay of a real pedestrian track (``frame id x y`` file, ETH/UCY format),
     interpolated with a Catmull-Rom spline (C1, passes through every sample), shifted so
-    it starts at ``origin`` (or unshifted when ``origin`` is None)."""
+    it starts at ``origin`` (or unshifted when ``origin`` is None), and ended by braking
+    to a stand (``duration`` includes it; see :meth:`_motion`)."""
 
     def __init__(self, times: NDArray[np.float64], xy: NDArray[np.float64],
                  origin: tuple[float, float] | None = None) -> None:
@@ -142,6 +147,10 @@ class TrackWalk:
         self.dt = float(np.median(np.diff(self.t)))
         pad = np.vstack([2 * self.xy[0] - self.xy[1], self.xy, 2 * self.xy[-1] - self.xy[-2]])
         self._pad = pad
+        self._t_last = self.duration
+        _, v_end = self._spline(self._t_last)
+        self._v_end = v_end
+        self.duration += float(np.hypot(*v_end)) / TRACK_END_DECEL
         self._ts = np.arange(0.0, self.duration + HEADING_STEP, HEADING_STEP)
         self._th = self._walking_direction(self._ts)
 
@@ -163,10 +172,24 @@ class TrackWalk:
         vel = 0.5 * ((-p0 + p2) + 2 * (2 * p0 - 5 * p1 + 4 * p2 - p3) * u + 3 * (-p0 + 3 * p1 - 3 * p2 + p3) * u**2) / h
         return pos, vel
 
+    def _motion(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Position and velocity: the spline, then braking at TRACK_END_DECEL along the
+        last direction (a track ends where the person leaves the camera's view, at
+        walking pace; they do not stop dead), then standing."""
+        if t <= self._t_last:
+            return self._spline(t)
+        pos, _ = self._spline(self._t_last)
+        v = float(np.hypot(*self._v_end))
+        if v <= 0.0:
+            return pos, np.zeros(2)
+        u = self._v_end / v
+        tb = min(t - self._t_last, v / TRACK_END_DECEL)
+        return pos + u * (v * tb - 0.5 * TRACK_END_DECEL * tb * tb), u * max(v - TRACK_END_DECEL * tb, 0.0)
+
     def _walking_direction(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         """The walking direction at ``ts`` (unwrapped), computed once in time order.
 
-        The spline's direction of motion while walking; standing below STANDING and
+        The path's direction (see HALF_CHORD) while walking; standing below STANDING and
         walking again only above WALKING (a shuffle about one threshold flipped the
         direction back and forth); while standing, the direction of the last
         STOP_STRETCH walked (the spline's direction as it slows down is that of the
@@ -174,10 +197,18 @@ class TrackWalk:
         MAX_TURN_RATE, as a body does: the raw direction stepped by up to 3.1 rad in one
         10 ms step where a person reversed or restarted. Before the first walk: the
         first walking direction."""
-        pos = np.array([self._spline(float(t))[0] for t in ts])
-        vel = np.array([self._spline(float(t))[1] for t in ts])
+        pos = np.array([self._motion(float(t))[0] for t in ts])
+        vel = np.array([self._motion(float(t))[1] for t in ts])
         speed = np.hypot(vel[:, 0], vel[:, 1])
-        raw = np.arctan2(vel[:, 1], vel[:, 0])
+        # the direction of the path over +-HALF_CHORD about the person: the 2.5 Hz
+        # annotations wobble the spline's tangent by 0.3 rad within half a second at
+        # walking pace, which a body does not (it swung the desired pose to a stand)
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pos, axis=0).T))])
+        lo = np.clip(np.searchsorted(arc, arc - HALF_CHORD), 0, len(arc) - 1)
+        hi = np.clip(np.searchsorted(arc, arc + HALF_CHORD), 0, len(arc) - 1)
+        chord = pos[hi] - pos[lo]
+        raw = np.where(np.hypot(chord[:, 0], chord[:, 1]) > 0.0, np.arctan2(chord[:, 1], chord[:, 0]),
+                       np.arctan2(vel[:, 1], vel[:, 0]))
         walking = np.flatnonzero(speed > WALKING)
         th = float(raw[walking[0]]) if len(walking) else 0.0
         moving, target = False, th
@@ -203,9 +234,7 @@ class TrackWalk:
         return out
 
     def state(self, t: float) -> PersonState:
-        pos, vel = self._spline(t)
-        if t > self.duration:
-            vel = np.zeros(2)
+        pos, vel = self._motion(t)
         th = float(np.interp(t, self._ts, self._th))
         k = min(max(int(t / HEADING_STEP), 0), len(self._ts) - 2)
         w = float(self._th[k + 1] - self._th[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0

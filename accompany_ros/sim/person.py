@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -240,3 +240,68 @@ class TrackWalk:
         w = float(self._th[k + 1] - self._th[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0
         return PersonState(float(pos[0]), float(pos[1]), math.atan2(math.sin(th), math.cos(th)),
                            float(vel[0]), float(vel[1]), w)
+
+
+#: scripted steps: ("walk", seconds, m/s), ("stand", seconds), ("turn", rad), ("back", m, m/s)
+SCRIPT_STEPS = ("walk", "stand", "turn", "back")
+#: a scripted person's speed changes at this rate, m/s^2 (a person does not stop dead)
+SCRIPT_ACCEL = 1.0
+
+
+class ScriptedWalk:
+    """A person following a script of steps, for tests of real-walk behaviour: walk
+    straight on for a time at a speed, stand, turn on the spot (at MAX_TURN_RATE; a
+    positive angle turns left), step back a distance facing the same way. Speed
+    changes ramp at SCRIPT_ACCEL; ``th`` is where the body faces (a step back keeps it).
+    Precomputed at HEADING_STEP and interpolated."""
+
+    def __init__(self, start: tuple[float, float, float], steps: list[tuple[Any, ...]]) -> None:
+        x, y, th = start
+        rows: list[tuple[float, float, float, float]] = [(x, y, th, 0.0)]  # x, y, th, signed speed
+        dt = HEADING_STEP
+        v = 0.0
+
+        def advance(target_v: float) -> None:
+            nonlocal x, y, v
+            v += min(max(target_v - v, -SCRIPT_ACCEL * dt), SCRIPT_ACCEL * dt)
+            x, y = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
+            rows.append((x, y, th, v))
+
+        for step in steps:
+            kind = step[0]
+            if kind not in SCRIPT_STEPS:
+                raise PersonModelError(f"unknown script step {kind!r} ({', '.join(SCRIPT_STEPS)})")
+            if kind == "walk":
+                for _ in range(int(round(float(step[1]) / dt))):
+                    advance(float(step[2]))
+            elif kind == "stand":
+                for _ in range(int(round(float(step[1]) / dt))):
+                    advance(0.0)
+            elif kind == "turn":
+                while abs(v) > 1e-9:
+                    advance(0.0)
+                left = float(step[1])
+                while abs(left) > 1e-12:
+                    d = min(max(left, -MAX_TURN_RATE * dt), MAX_TURN_RATE * dt)
+                    th, left = th + d, left - d
+                    rows.append((x, y, th, 0.0))
+            else:  # back: a distance at a speed, facing forward
+                dist, speed = float(step[1]), float(step[2])
+                x0, y0 = x, y
+                while math.hypot(x - x0, y - y0) < dist - 0.5 * v * v / SCRIPT_ACCEL - 1e-9:
+                    advance(-speed)
+                while abs(v) > 1e-9:
+                    advance(0.0)
+        for _ in range(int(round(1.0 / dt))):
+            advance(0.0)
+        self._rows = np.array(rows)
+        self._ths = np.unwrap(self._rows[:, 2])
+        self.duration = (len(rows) - 1) * dt
+
+    def state(self, t: float) -> PersonState:
+        k = min(max(int(t / HEADING_STEP), 0), len(self._rows) - 2)
+        x, y, _, v = self._rows[k]
+        th = float(self._ths[k])
+        w = float(self._ths[k + 1] - self._ths[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0
+        return PersonState(float(x), float(y), math.atan2(math.sin(th), math.cos(th)),
+                           float(v) * math.cos(th), float(v) * math.sin(th), w)

@@ -6,7 +6,8 @@ A scenario file::
     duration: 40.0           # s
     side: left               # left | right
     person:
-      model: figure8         # straight | figure8 | track
+      model: figure8         # straight | figure8 | track | script
+      steps: [[walk, 6.0, 1.0], [stand, 20.0], [turn, 3.14], [back, 1.0, 0.5]]  # script
       speed: 1.0             # m/s (straight, figure8)
       start: [1.0, 0.0, 0.0] # x, y, heading (straight)
       laps: 1                # figure8
@@ -35,7 +36,7 @@ from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.geometry import to_world, wrap
 from accompany_ros.core.params import config_dir
-from accompany_ros.sim.person import PathWalk, PersonModel, StraightWalk, TrackWalk, figure8_points
+from accompany_ros.sim.person import PathWalk, PersonModel, ScriptedWalk, StraightWalk, TrackWalk, figure8_points
 
 
 class ScenarioError(AccompanyError):
@@ -117,7 +118,11 @@ class Scenario:
                 path = self.folder / path
             origin = p.get("origin")
             return TrackWalk.from_file(path, int(p["track_id"]), None if origin is None else (float(origin[0]), float(origin[1])))
-        raise ScenarioError(f"unknown person model {model!r} (straight, figure8, track)")
+        if model == "script":
+            start = _triple(p.get("start", [0.0, 0.0, 0.0]))
+            assert start is not None
+            return ScriptedWalk(start, [tuple(step) for step in p["steps"]])
+        raise ScenarioError(f"unknown person model {model!r} (straight, figure8, track, script)")
 
     def robot_pose(self, person: PersonState) -> Pose:
         if self.robot_start is not None:

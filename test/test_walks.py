@@ -1,0 +1,170 @@
+"""Real walking: the track replay's walking direction, the side-change rule, scripted
+people (stand, turn about, step back, stop and go) through the robot's sensing chain,
+and ``accompany bench walks`` / ``table3``'s steady smoothness figure. All in-process."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from typing import Any
+
+import numpy as np
+import pytest
+
+from accompany_ros.bench import tables, walks
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.controller import AccompanyController
+from accompany_ros.core.geometry import wrap_array
+from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE
+from accompany_ros.sim.person import HEADING_STEP, MAX_TURN_RATE, TrackWalk
+from accompany_ros.sim.runner import run_sensing
+from accompany_ros.sim.scenario import Scenario
+from accompany_ros.sim.world import SensorParams
+
+ZARA = walks.DEFAULT_FOLDER / "crowds_zara01.txt"
+HOTEL = walks.DEFAULT_FOLDER / "biwi_hotel.txt"
+needs_data = pytest.mark.skipif(not ZARA.is_file() or not HOTEL.is_file(), reason="shared pedestrian data missing")
+
+
+@needs_data
+def test_track_heading_turns_at_a_human_rate_and_holds_while_standing() -> None:
+    # zara01 track 8 stands most of its 78 s and shuffles: the raw direction stepped by 3.1 rad in 10 ms
+    walk = TrackWalk.from_file(ZARA, 8, (0.0, 0.0))
+    ts = np.arange(0.0, walk.duration, HEADING_STEP)
+    states = [walk.state(float(t)) for t in ts]
+    th = np.unwrap([s.th for s in states])
+    assert np.max(np.abs(np.diff(th))) <= MAX_TURN_RATE * HEADING_STEP + 1e-9
+    speed = np.hypot([s.vx for s in states], [s.vy for s in states])
+    still = speed < 0.05
+    assert np.count_nonzero(still) > 1000  # it does stand
+    # and faces one way while it stands (it may still finish turning to the held direction)
+    turning = np.abs(np.diff(th)[still[1:] & still[:-1]]) > 1e-9
+    assert np.mean(turning) < 0.1
+    end = walk.state(walk.duration)
+    assert math.hypot(end.vx, end.vy) < 1e-9  # it comes to a stand past the last sample
+
+
+@needs_data
+def test_selection_reads_only_the_motion() -> None:
+    assert (len(walks.select_tracks(HOTEL)), len(walks.select_tracks(ZARA))) == (10, 86)
+
+
+def _engage(ctrl: AccompanyController, person: PersonState) -> None:
+    beside = Pose(person.x - ctrl.cfg.rho_d * math.sin(person.th), person.y + ctrl.cfg.rho_d * math.cos(person.th),
+                  person.th)
+    ctrl.step(0.0, beside, (0.0, 0.0), person)
+    assert ctrl.engaged and ctrl.side == "left"
+
+
+def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_start() -> None:
+    cfg = tables.default_config()
+    robot = Pose(0.0, 1.0, 0.0)
+    ctrl = AccompanyController(cfg)
+    _engage(ctrl, PersonState(0.0, 0.0, 0.0))
+    for k, th in enumerate(np.linspace(0.0, 0.5, 20)):  # heading noise and a curve: no change
+        ctrl.step(0.01 * (k + 1), robot, (0.0, 0.0), PersonState(0.0, 0.0, float(th)))
+    assert ctrl.side == "left"
+    out = ctrl.step(1.0, robot, (0.0, 0.0), PersonState(0.0, 0.0, math.pi))  # turned about
+    assert ctrl.side == "right" and out.side == "right"
+    # the reference restarts at the robot: no command toward the far side
+    assert math.hypot(out.reference.x - robot.x, out.reference.y - robot.y) < 0.05
+    # a start on the wrong side (the paper's Fig. 5 RIGHT start at (0.5, 0.5)) keeps the configured side
+    fresh = AccompanyController(tables.default_config().__class__(**{**cfg.__dict__, "side": "right"}))
+    fresh.step(0.0, Pose(0.5, 0.5, 0.0), (0.0, 0.0), PersonState(1.0, 0.0, 0.0))
+    assert fresh.side == "right"
+
+
+SCRIPTS: dict[str, list[list[Any]]] = {
+    "stand": [["walk", 6.0, 1.0], ["stand", 20.0]],
+    "turn_about": [["walk", 8.0, 1.0], ["stand", 1.0], ["turn", math.pi], ["walk", 8.0, 1.0]],
+    "step_back": [["walk", 8.0, 1.0], ["stand", 1.0], ["back", 1.0, 0.5], ["stand", 1.0], ["walk", 6.0, 1.0]],
+    "stop_and_go": [["walk", 4.0, 1.0], ["stand", 3.0]] * 5 + [["walk", 4.0, 1.0]],
+}
+
+
+def _scripted(name: str, sensing: str) -> tuple[Any, Any]:
+    sc = Scenario.from_dict({"name": name, "duration": 1e6, "side": "left",
+                             "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": SCRIPTS[name]},
+                             "robot": {"start_relative": [0.0, 1.0, 0.0]}})
+    log = run_sensing(sc, tables.default_config(), sensing, seed=1, sensor=SensorParams(noise=0.03))
+    return log, log.metrics()
+
+
+def _rho(log: Any) -> Any:
+    return np.hypot(*(log.robot[:, :2] - log.person[:, :2]).T)
+
+
+XFAIL_AMFI_STAND = pytest.mark.xfail(reason="AmfiTrack, 3 cm: 1.0 s out of the band (measured); not reached")
+
+
+@pytest.mark.parametrize("sensing", ["vicon", pytest.param("amfitrack", marks=XFAIL_AMFI_STAND)])
+def test_standing_person_is_accompanied(sensing: str) -> None:
+    log, m = _scripted("stand", sensing)
+    last = log.t > log.t[-1] - 10.0  # the last 10 of the 20 s standing
+    assert m.t_uc == 0.0
+    assert np.max(np.abs(_rho(log)[last] - log.rho_d)) <= 0.1
+    assert np.max(np.abs(wrap_array(log.robot[last, 2] - log.person[last, 2]))) < 0.2  # facing their way
+
+
+@pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
+def test_turn_about_never_enters_the_intimate_zone(sensing: str) -> None:
+    log, _ = _scripted("turn_about", sensing)
+    assert np.min(_rho(log)) >= INTIMATE
+    assert log.alpha_d is not None  # it changed sides instead of driving round
+
+
+@pytest.mark.xfail(reason="back in the band within 5 s of the turn: not reached (measured T_uc 7.1 s VICON, 0.7 s AmfiTrack)")
+@pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
+def test_turn_about_back_in_band_within_5_s(sensing: str) -> None:
+    log, _ = _scripted("turn_about", sensing)
+    t_turned = 8.0 + 1.0 + 1.0 + 1.0  # walk, brake, stand, turn (pi at MAX_TURN_RATE)
+    after = log.t >= t_turned + 5.0
+    rho = _rho(log)[after]
+    assert np.all((rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1]))
+
+
+@pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
+def test_step_back_never_enters_the_intimate_zone(sensing: str) -> None:
+    log, _ = _scripted("step_back", sensing)
+    assert np.min(_rho(log)) >= INTIMATE
+
+
+@pytest.mark.parametrize("sensing", ["vicon", pytest.param("amfitrack", marks=pytest.mark.xfail(
+    reason="AmfiTrack, 3 cm: 9.5 s out of the band over 5 stops (measured); not reached"))])
+def test_stop_and_go_five_times(sensing: str) -> None:
+    log, m = _scripted("stop_and_go", sensing)
+    assert m.t_uc == 0.0
+    assert np.min(_rho(log)) >= INTIMATE
+
+
+def test_bench_walks_missing_data_is_one_line_and_exit_2(tmp_path: Any) -> None:
+    r = subprocess.run([sys.executable, "-m", "accompany_ros.cli", "bench", "walks", "--files",
+                        str(tmp_path / "nope.txt")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "nope.txt" in r.stderr
+
+
+@needs_data
+def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
+    # two hotel tracks in a file of their own keep this fast; the full bench is a benchmark
+    data = np.loadtxt(HOTEL)
+    keep = walks.select_tracks(HOTEL)[:1]
+    f = tmp_path / "two.txt"
+    np.savetxt(f, data[np.isin(data[:, 1], keep)], fmt="%.2f", delimiter="\t")
+    res = walks.walks([f], tables.default_config(), "truth", workers=1)
+    assert res["tracks"] == 1 and len(res["runs"]) == 6
+    for m in ("admittance", "pid", "vsm"):
+        s = res["methods"][m]
+        assert s["runs"] == 2 and 0.0 <= s["t_uc_zero_frac"] <= 1.0
+        assert set(s["e_rms_median"]) == {"rho", "alpha", "beta"} and set(s["v_rms_median"]) == {"v", "w"}
+        assert s["min_person_distance"] > 0.0
+
+
+def test_table3_reports_the_steady_reduction() -> None:
+    res = tables.table3(tables.default_config(), accel_limit=False, workers=1)
+    steady, full = res["v_rms_reduction_steady"], res["v_rms_reduction"]
+    # the first command's jump from rest is charged to PID and VSM only: without it the
+    # reduction is smaller, but admittance still moves more smoothly
+    for b in ("pid", "vsm"):
+        assert 0.0 < steady[b] < full[b]

@@ -95,10 +95,12 @@ def _rho(log: Any) -> Any:
     return np.hypot(*(log.robot[:, :2] - log.person[:, :2]).T)
 
 
-XFAIL_AMFI_STAND = pytest.mark.xfail(reason="AmfiTrack, 3 cm: 1.0 s out of the band (measured); not reached")
+def _in_band_after(log: Any, t: float) -> bool:
+    rho = _rho(log)[log.t >= t]
+    return bool(np.all((rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])))
 
 
-@pytest.mark.parametrize("sensing", ["vicon", pytest.param("amfitrack", marks=XFAIL_AMFI_STAND)])
+@pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
 def test_standing_person_is_accompanied(sensing: str) -> None:
     log, m = _scripted("stand", sensing)
     last = log.t > log.t[-1] - 10.0  # the last 10 of the 20 s standing
@@ -114,24 +116,24 @@ def test_turn_about_never_enters_the_intimate_zone(sensing: str) -> None:
     assert log.alpha_d is not None  # it changed sides instead of driving round
 
 
-@pytest.mark.xfail(reason="back in the band within 5 s of the turn: not reached (measured T_uc 7.1 s VICON, 0.7 s AmfiTrack)")
 @pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
 def test_turn_about_back_in_band_within_5_s(sensing: str) -> None:
     log, _ = _scripted("turn_about", sensing)
     t_turned = 8.0 + 1.0 + 1.0 + 1.0  # walk, brake, stand, turn (pi at MAX_TURN_RATE)
-    after = log.t >= t_turned + 5.0
-    rho = _rho(log)[after]
-    assert np.all((rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1]))
+    assert _in_band_after(log, t_turned + 5.0)
+    end = log.t > log.t[-1] - 1.0
+    assert np.max(np.abs(wrap_array(log.robot[end, 2] - log.person[end, 2]))) < 0.3  # facing their new way
 
 
 @pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
 def test_step_back_never_enters_the_intimate_zone(sensing: str) -> None:
     log, _ = _scripted("step_back", sensing)
     assert np.min(_rho(log)) >= INTIMATE
+    t_walks_on = 8.0 + 1.0 + 2.5 + 1.0  # walk, brake, 1 m back at 0.5 m/s, stand
+    assert _in_band_after(log, t_walks_on + 5.0)
 
 
-@pytest.mark.parametrize("sensing", ["vicon", pytest.param("amfitrack", marks=pytest.mark.xfail(
-    reason="AmfiTrack, 3 cm: 9.5 s out of the band over 5 stops (measured); not reached"))])
+@pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
 def test_stop_and_go_five_times(sensing: str) -> None:
     log, m = _scripted("stop_and_go", sensing)
     assert m.t_uc == 0.0

@@ -35,10 +35,12 @@ from accompany_ros.core.params import InnerLoopParams
 
 #: below this reference speed a target just behind the robot is held, not driven to, m/s
 HOLD_SPEED = 0.2
-#: "just behind": within this distance, m (well inside the comfort band's 0.2 m about
-#: rho_d); further behind, the robot turns on the spot toward the target and drives
-#: straight to it (a PD arc at 0.5 m drove a loop round the person)
-HOLD_RADIUS = 0.15
+#: "just behind": within this distance, m. Held, a robot that overshot a stop beside the
+#: person stays in the comfort band (rho <= sqrt(1 + 0.5^2) = 1.12 m at rho_d = 1 m);
+#: further behind, it turns on the spot toward the target and drives straight to it (a
+#: PD arc drove a loop round the person; at 0.15 m the robot turned round after every
+#: short stop and had to turn back when the person walked on)
+HOLD_RADIUS = 0.5
 
 
 @dataclasses.dataclass(frozen=True)

@@ -71,6 +71,9 @@ class EstimatorParams:
 STOP_DISPLACEMENT = 0.3
 #: a standing track starts moving again above this multiple of the hold speed
 RESUME_FACTOR = 1.5
+#: fastest a person turns their walking direction (rad/s, a turn-about in about 1 s): the
+#: reported turn rate is clamped to it
+MAX_TURN_RATE = math.pi
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
 
@@ -263,6 +266,11 @@ class PersonEstimator:
         # low-passed: with dropouts, latency and noise the per-sample direction jitters,
         # and a robot that may not reverse turns a jittered final heading into a loop
         new = math.atan2(vy, vx)
+        if not self._moving:
+            # walking again, perhaps the other way after a turn on the spot (invisible to
+            # a position source): the jump to the new direction is not a turn rate; read
+            # as one (10 rad/s) it threw the desired pose's velocity to 10 m/s
+            self.heading, self.turn_rate = new, 0.0
         self._moving = True
         self._trail.append((self.t or 0.0, float(self.x[0]), float(self.x[1])))
         while self._trail and self._trail[0][0] < (self.t or 0.0) - self.p.stop_window:
@@ -286,5 +294,5 @@ class PersonEstimator:
             raise RuntimeError("no person measurement yet")
         dt = 0.0 if t is None else min(max(t - self.t, 0.0), self.p.max_predict)
         x, y, vx, vy = (float(v) for v in self.x)
-        w = self.turn_rate if self._moving else 0.0
+        w = min(max(self.turn_rate, -MAX_TURN_RATE), MAX_TURN_RATE) if self._moving else 0.0
         return PersonState(x + vx * dt, y + vy * dt, wrap(self.heading + w * dt), vx, vy, w)

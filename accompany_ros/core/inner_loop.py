@@ -41,6 +41,9 @@ HOLD_SPEED = 0.2
 #: PD arc drove a loop round the person; at 0.15 m the robot turned round after every
 #: short stop and had to turn back when the person walked on)
 HOLD_RADIUS = 0.5
+#: a standing target further than HOLD_RADIUS is driven to once it is within this of
+#: the robot's heading, rad; until then the robot turns on the spot
+FACE_TOL = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,17 +85,20 @@ class InnerLoop:
         sigma = p.kpth * wrap(ref.th - robot.th) if sigma_on else 0.0
         v = p.kpv * e_x + p.kdv * de_x
         w = p.kpw * e_y + p.kdw * de_y + sigma
-        if e_x < 0.0 and math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED:
-            if math.hypot(e_x, e_y) < HOLD_RADIUS:
-                # a target a few cm behind a standing reference: a robot that may not
-                # reverse would turn round and drive a loop to reach it; hold and only
-                # align the heading
-                w = sigma
-            else:
-                # further behind (the robot overshot a person who stopped, or the person
-                # turned): turn on the spot to face it, then drive straight to it. Holding
-                # parked the robot up to 1 m past its place; the PD's arc drove a loop
-                w = p.kpw * wrap(math.atan2(e_y, e_x))
+        standing = math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED
+        dist, bearing = math.hypot(e_x, e_y), math.atan2(e_y, e_x)
+        if standing and e_x < 0.0 and dist < HOLD_RADIUS:
+            # a target a little behind a standing reference: a robot that may not
+            # reverse would turn round and drive a loop to reach it; hold and turn on
+            # the spot to the reference's heading (the person's way)
+            w = p.kpth * wrap(ref.th - robot.th) if self.heading_compensation else 0.0
+        elif standing and dist >= HOLD_RADIUS and abs(bearing) > FACE_TOL:
+            # further away and not ahead (the robot overshot a person who stopped, or
+            # the person turned): turn on the spot to face it, then drive straight to
+            # it. Holding parked the robot up to 1 m past its place; the PD's arc
+            # drove a loop and parked it facing backwards
+            v, w = 0.0, p.kpw * bearing
+            return InnerOutput(v, w, e_x, e_y, sigma_on)
         if p.feedforward:
             v += ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
             w += ref_vel[2]

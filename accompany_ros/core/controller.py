@@ -39,6 +39,8 @@ ENGAGED_ALPHA = math.pi / 4.0
 SIDE_SWITCH_LATERAL = 0.3
 #: ... and within this distance of the person, m
 SIDE_SWITCH_RANGE = 2.0
+#: ... and after the person's walking direction turned this much since it was on its side, rad
+SIDE_SWITCH_TURN = math.pi / 2.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +69,7 @@ class AccompanyController:
         self.t_prev: float | None = None
         self.side = cfg.side
         self.engaged = False
+        self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
 
     def reset(self) -> None:
         """Start over; the side is kept (the robot is still where it was), and it must
@@ -129,12 +132,16 @@ class AccompanyController:
         """The side-change rule (the one place that decides a change of formation).
 
         A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
-        desired pose once) and then finds itself more than SIDE_SWITCH_LATERAL across
+        desired pose) and then, after the person's walking direction has turned by more
+        than SIDE_SWITCH_TURN since, finds itself more than SIDE_SWITCH_LATERAL across
         the person's walking line, within SIDE_SWITCH_RANGE of them, takes that side:
         the person turned about or walked back past it, and going round to the old side
         means crossing in front of them or through their intimate zone; with a robot
         that may not reverse it also means a loop. The 2 x SIDE_SWITCH_LATERAL band
-        about the walking line is the hysteresis (heading noise never flips the side),
+        about the walking line is the hysteresis (heading noise never flips the side);
+        the turn condition keeps an avoidance manoeuvre that swings the robot behind a
+        person walking straight on from changing the formation (Table 4 counts a robot
+        that does not come back to its side as failed);
         and the rule never acts before the robot has reached its side, so a start on
         the wrong side (the paper's Fig. 5 starts) still goes to the configured side.
         The admittance reference restarts at the robot's pose and velocity (no jump in
@@ -143,14 +150,17 @@ class AccompanyController:
         """
         cfg = self.cfg
         rho, alpha, _ = zeta(robot, person)
+        if abs(rho - cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA:
+            self.engaged, self._side_heading = True, person.th
+            return
         if not self.engaged:
-            self.engaged = abs(rho - cfg.rho_d) <= ENGAGED_RHO and \
-                abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA
             return
         lateral = rho * math.sin(alpha) * (1.0 if self.side == "left" else -1.0)  # > 0 on our side
-        if lateral >= -SIDE_SWITCH_LATERAL or rho > SIDE_SWITCH_RANGE:
+        if lateral >= -SIDE_SWITCH_LATERAL or rho > SIDE_SWITCH_RANGE or \
+                abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN:
             return
         self.side = "right" if self.side == "left" else "left"
+        self._side_heading = person.th
         # the admittance reference restarts at the robot, as at the start: before the
         # change it swung round with the person's turn toward the old side's pose
         self.admittance.initialised = False

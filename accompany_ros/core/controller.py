@@ -35,12 +35,15 @@ NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
 ENGAGED_RHO = 0.2
 #: ... and this of alpha_d, rad
 ENGAGED_ALPHA = math.pi / 4.0
-#: it changes sides once it is this far across the person's walking line, m
-SIDE_SWITCH_LATERAL = 0.3
+#: it changes sides once it is beside the person on the other side: within this of
+#: that side's alpha_d, rad
+SIDE_SWITCH_ALPHA = math.pi / 4.0
 #: ... and within this distance of the person, m
 SIDE_SWITCH_RANGE = 2.0
 #: ... and after the person's walking direction turned this much since it was on its side, rad
 SIDE_SWITCH_TURN = math.pi / 2.0
+#: ... and not within this long after the avoidance term acted, s (Table 4's return time)
+SIDE_SWITCH_QUIET = 5.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +73,7 @@ class AccompanyController:
         self.side = cfg.side
         self.engaged = False
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
+        self._t_avoided = -math.inf  # the last time the avoidance term acted, s
 
     def reset(self) -> None:
         """Start over; the side is kept (the robot is still where it was), and it must
@@ -97,7 +101,7 @@ class AccompanyController:
         dt = 1.0 / cfg.rate_hz if self.t_prev is None else t - self.t_prev
         first = self.t_prev is None
         self.t_prev = t
-        self._update_side(robot, person)
+        self._update_side(t, robot, person)
         side = self.side
         xd = desired_pose(person, side, cfg.rho_d)
         xd_vel = desired_velocity(person, side, cfg.rho_d)
@@ -126,22 +130,26 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
+        if dv != 0.0 or dw != 0.0:
+            self._t_avoided = t
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, side)
 
-    def _update_side(self, robot: Pose, person: PersonState) -> None:
+    def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
         """The side-change rule (the one place that decides a change of formation).
 
         A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
         desired pose) and then, after the person's walking direction has turned by more
-        than SIDE_SWITCH_TURN since, finds itself more than SIDE_SWITCH_LATERAL across
-        the person's walking line, within SIDE_SWITCH_RANGE of them, takes that side:
+        than SIDE_SWITCH_TURN since, finds itself beside them on the other side (within
+        SIDE_SWITCH_ALPHA of that side's alpha_d and SIDE_SWITCH_RANGE), takes that side:
         the person turned about or walked back past it, and going round to the old side
         means crossing in front of them or through their intimate zone; with a robot
-        that may not reverse it also means a loop. The 2 x SIDE_SWITCH_LATERAL band
-        about the walking line is the hysteresis (heading noise never flips the side);
-        the turn condition keeps an avoidance manoeuvre that swings the robot behind a
-        person walking straight on from changing the formation (Table 4 counts a robot
-        that does not come back to its side as failed);
+        that may not reverse it also means a loop. The half-plane between the two
+        sides' pi/4 sectors is the hysteresis (heading noise never flips the side); the
+        sector and turn conditions keep an avoidance manoeuvre that leaves the robot
+        behind the person (on a curve of the walk) from changing the formation (Table 4
+        counts a robot that does not come back to its side as failed: with a mere
+        "across the walking line" rule, 5 of 40 VSM-avoidance trials did not), and so
+        does SIDE_SWITCH_QUIET: an obstacle pass is not a reason to change formation.
         and the rule never acts before the robot has reached its side, so a start on
         the wrong side (the paper's Fig. 5 starts) still goes to the configured side.
         The admittance reference restarts at the robot's pose and velocity (no jump in
@@ -155,11 +163,12 @@ class AccompanyController:
             return
         if not self.engaged:
             return
-        lateral = rho * math.sin(alpha) * (1.0 if self.side == "left" else -1.0)  # > 0 on our side
-        if lateral >= -SIDE_SWITCH_LATERAL or rho > SIDE_SWITCH_RANGE or \
-                abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN:
+        other = "right" if self.side == "left" else "left"
+        if abs(wrap(alpha - alpha_desired(other))) > SIDE_SWITCH_ALPHA or rho > SIDE_SWITCH_RANGE or \
+                abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN or \
+                t - self._t_avoided < SIDE_SWITCH_QUIET:
             return
-        self.side = "right" if self.side == "left" else "left"
+        self.side = other
         self._side_heading = person.th
         # the admittance reference restarts at the robot, as at the start: before the
         # change it swung round with the person's turn toward the old side's pose

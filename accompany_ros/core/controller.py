@@ -147,8 +147,8 @@ class AccompanyController:
         sides' pi/4 sectors is the hysteresis (heading noise never flips the side); the
         sector and turn conditions keep an avoidance manoeuvre that leaves the robot
         behind the person (on a curve of the walk) from changing the formation (Table 4
-        counts a robot that does not come back to its side as failed: with a mere
-        "across the walking line" rule, 5 of 40 VSM-avoidance trials did not), and so
+        counts a robot that does not come back to its side as failed; a mere "across
+        the walking line" rule failed VSM- and APF-avoidance trials that way), and so
         does SIDE_SWITCH_QUIET: an obstacle pass is not a reason to change formation.
         and the rule never acts before the robot has reached its side, so a start on
         the wrong side (the paper's Fig. 5 starts) still goes to the configured side.

@@ -267,7 +267,7 @@ class PersonEstimator:
         if not self._moving:
             # walking again, perhaps the other way after a turn on the spot (invisible to
             # a position source): the jump to the new direction is not a turn rate; read
-            # as one (10 rad/s) it threw the desired pose's velocity to 10 m/s
+            # as one it threw the desired pose's velocity far beyond walking pace
             self.heading, self.turn_rate = new, 0.0
         self._moving = True
         self._trail.append((self.t or 0.0, float(self.x[0]), float(self.x[1])))

@@ -222,15 +222,15 @@ class TrackWalk:
         direction back and forth); while standing, the direction of the last
         STOP_STRETCH walked (the spline's direction as it slows down is that of the
         last few centimetres, noise of the 2.5 Hz track); and it turns at most at
-        MAX_TURN_RATE, as a body does: the raw direction stepped by up to 3.1 rad in one
-        10 ms step where a person reversed or restarted. Before the first walk: the
+        MAX_TURN_RATE, as a body does: the raw direction stepped by nearly pi in one
+        control step where a person reversed or restarted. Before the first walk: the
         first walking direction."""
         pos = np.array([self._motion(float(t))[0] for t in ts])
         vel = np.array([self._motion(float(t))[1] for t in ts])
         speed = np.hypot(vel[:, 0], vel[:, 1])
         # the direction of the path over +-HALF_CHORD about the person: the 2.5 Hz
-        # annotations wobble the spline's tangent by 0.3 rad within half a second at
-        # walking pace, which a body does not (it swung the desired pose to a stand)
+        # annotations wobble the spline's tangent within half a second at walking
+        # pace, which a body does not (it swung the desired pose to a stand)
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pos, axis=0).T))])
         lo = np.clip(np.searchsorted(arc, arc - HALF_CHORD), 0, len(arc) - 1)
         hi = np.clip(np.searchsorted(arc, arc + HALF_CHORD), 0, len(arc) - 1)

@@ -135,15 +135,24 @@ def test_zeta_and_desired_pose() -> None:
     assert (right.x, right.y) == pytest.approx((2.0, 2.0))
 
 
-def test_a_robot_past_a_standing_target_holds_instead_of_looping() -> None:
-    """Sensing latency leaves the robot up to ~0.5 m past the target of a person who just
-    stopped; with no reverse it must not turn round to reach it (at the old 0.5 m hold
-    radius it drove a loop). Far behind (over 1 m), it does turn to go back."""
+def test_a_robot_past_a_standing_target_holds_or_turns_on_the_spot_never_loops() -> None:
+    """Sensing latency leaves the robot a little past the target of a person who just
+    stopped: within HOLD_RADIUS (still in the comfort band) it holds, aligned with the
+    person's heading. Further past, it turns on the spot (v = 0) to face the target and
+    only then drives straight to it: a forward PD arc drove a loop, and holding parked
+    it up to 1 m past its place."""
     loop = InnerLoop(InnerLoopParams())
     standing = (0.0, 0.0, 0.0)
-    for back, side in ((0.3, 0.1), (0.6, 0.2), (0.9, 0.2)):
+    loop.reset()
+    out = loop.step(0.01, Pose(0.3, 0.1, 0.0), Pose(0.0, 0.0, 0.0), standing)
+    assert out.v <= 0.0 and out.w == 0.0, out  # v <= 0 is a stop after the limiter
+    loop.reset()
+    out = loop.step(0.01, Pose(0.3, 0.1, 0.4), Pose(0.0, 0.0, 0.0), standing)
+    assert out.v <= 0.0 and out.w < 0.0, out  # held, it turns to the person's heading
+    for back, side in ((0.6, 0.2), (0.9, 0.2), (1.5, 0.2)):
         loop.reset()
         out = loop.step(0.01, Pose(back, side, 0.0), Pose(0.0, 0.0, 0.0), standing)
-        assert out.v <= 0.0 and out.w == 0.0, (back, side, out)  # v <= 0 is a stop after the limiter
-    loop.reset()
-    assert abs(loop.step(0.01, Pose(1.5, 0.2, 0.0), Pose(0.0, 0.0, 0.0), standing).w) > 0.5
+        assert out.v == 0.0 and abs(out.w) > 0.5, (back, side, out)
+    loop.reset()  # facing it: drive straight there
+    out = loop.step(0.01, Pose(1.5, 0.0, math.pi), Pose(0.0, 0.0, 0.0), standing)
+    assert out.v > 0.5 and abs(out.w) < 0.1, out

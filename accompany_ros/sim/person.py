@@ -6,11 +6,12 @@ Every model gives :meth:`state(t) <PersonModel.state>`: position, walking direct
 
 from __future__ import annotations
 
+import functools
 import math
 from bisect import bisect_right
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +21,18 @@ from accompany_ros.core.errors import AccompanyError
 
 #: below this speed the walking direction is held, m/s
 STANDING = 0.2
+#: a standing person walks again above this speed (hysteresis against STANDING), m/s
+WALKING = 0.3
+#: on stopping, the direction of this last stretch walked is held, m
+STOP_STRETCH = 0.3
+#: fastest a person turns their walking direction, rad/s (a turn-about takes about 1 s)
+MAX_TURN_RATE = math.pi
+#: the walking direction of a track is that of its path over this far either side, m
+HALF_CHORD = 0.4
+#: deceleration past a track's last sample, m/s^2 (as PathWalk's final stop)
+TRACK_END_DECEL = 1.0
+#: step of the precomputed walking direction of a track, s
+HEADING_STEP = 0.01
 #: ETH/UCY frame numbers step by 10 per 0.4 s
 ETH_UCY_SECONDS_PER_FRAME = 0.04
 
@@ -128,10 +141,29 @@ def figure8_points(center: tuple[float, float] = (4.5, -4.75), a: float = 3.5, b
     return np.vstack([lap] * laps + [lap[:1]])
 
 
+@functools.lru_cache(maxsize=8)
+def read_tracks(path: Path) -> dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Every track of an ETH/UCY ``frame id x y`` file: id -> (times in s, (N, 2) positions),
+    time-ordered; read once per process (a bench runs hundreds of tracks of one file)."""
+    try:
+        data = np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError) as err:
+        raise PersonModelError(f"cannot read track file {path}: {err}") from err
+    if data.shape[1] < 4:
+        raise PersonModelError(f"{path}: expected 'frame id x y' columns")
+    out = {}
+    for tid in np.unique(data[:, 1]):
+        rows = data[data[:, 1] == tid]
+        rows = rows[np.argsort(rows[:, 0])]
+        out[int(tid)] = (rows[:, 0] * ETH_UCY_SECONDS_PER_FRAME, rows[:, 2:4])
+    return out
+
+
 class TrackWalk:
     """Replay of a real pedestrian track (``frame id x y`` file, ETH/UCY format),
     interpolated with a Catmull-Rom spline (C1, passes through every sample), shifted so
-    it starts at ``origin`` (or unshifted when ``origin`` is None)."""
+    it starts at ``origin`` (or unshifted when ``origin`` is None), and ended by braking
+    to a stand (``duration`` includes it; see :meth:`_motion`)."""
 
     def __init__(self, times: NDArray[np.float64], xy: NDArray[np.float64],
                  origin: tuple[float, float] | None = None) -> None:
@@ -143,24 +175,20 @@ class TrackWalk:
         self.dt = float(np.median(np.diff(self.t)))
         pad = np.vstack([2 * self.xy[0] - self.xy[1], self.xy, 2 * self.xy[-1] - self.xy[-2]])
         self._pad = pad
-        speed = np.hypot(*np.gradient(self.xy, self.t, axis=0).T)
-        moving = np.flatnonzero(speed > STANDING)
-        v0 = np.gradient(self.xy, self.t, axis=0)[moving[0] if len(moving) else 0]
-        self._th0 = math.atan2(v0[1], v0[0])
+        self._t_last = self.duration
+        _, v_end = self._spline(self._t_last)
+        self._v_end = v_end
+        self.duration += float(np.hypot(*v_end)) / TRACK_END_DECEL
+        self._ts = np.arange(0.0, self.duration + HEADING_STEP, HEADING_STEP)
+        self._th = self._walking_direction(self._ts)
 
     @classmethod
     def from_file(cls, path: Path, track_id: int, origin: tuple[float, float] | None = None) -> TrackWalk:
-        try:
-            data = np.loadtxt(path, ndmin=2)
-        except (OSError, ValueError) as err:
-            raise PersonModelError(f"cannot read track file {path}: {err}") from err
-        if data.shape[1] < 4:
-            raise PersonModelError(f"{path}: expected 'frame id x y' columns")
-        rows = data[data[:, 1] == track_id]
-        if len(rows) == 0:
+        tracks = read_tracks(Path(path))
+        if track_id not in tracks:
             raise PersonModelError(f"{path}: no track with id {track_id}")
-        rows = rows[np.argsort(rows[:, 0])]
-        return cls(rows[:, 0] * ETH_UCY_SECONDS_PER_FRAME, rows[:, 2:4], origin)
+        t, xy = tracks[track_id]
+        return cls(t, xy, origin)
 
     def _spline(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         t = min(max(t, 0.0), self.duration)
@@ -172,28 +200,136 @@ class TrackWalk:
         vel = 0.5 * ((-p0 + p2) + 2 * (2 * p0 - 5 * p1 + 4 * p2 - p3) * u + 3 * (-p0 + 3 * p1 - 3 * p2 + p3) * u**2) / h
         return pos, vel
 
-    def state(self, t: float) -> PersonState:
-        pos, vel = self._spline(t)
-        if t > self.duration:
-            vel = np.zeros(2)
-        speed = math.hypot(vel[0], vel[1])
-        # heading from the direction of motion, held while standing
-        th = math.atan2(vel[1], vel[0]) if speed > STANDING else self._heading_before(t)
-        h = 0.05
-        p_a, v_a = self._spline(t - h)
-        p_b, v_b = self._spline(t + h)
-        w = 0.0
-        if speed > STANDING and math.hypot(*v_a) > STANDING and math.hypot(*v_b) > STANDING:
-            dth = math.atan2(v_b[1], v_b[0]) - math.atan2(v_a[1], v_a[0])
-            w = math.atan2(math.sin(dth), math.cos(dth)) / (2 * h)
-        return PersonState(float(pos[0]), float(pos[1]), th, float(vel[0]), float(vel[1]), w)
+    def _motion(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Position and velocity: the spline, then braking at TRACK_END_DECEL along the
+        last direction (a track ends where the person leaves the camera's view, at
+        walking pace; they do not stop dead), then standing."""
+        if t <= self._t_last:
+            return self._spline(t)
+        pos, _ = self._spline(self._t_last)
+        v = float(np.hypot(*self._v_end))
+        if v <= 0.0:
+            return pos, np.zeros(2)
+        u = self._v_end / v
+        tb = min(t - self._t_last, v / TRACK_END_DECEL)
+        return pos + u * (v * tb - 0.5 * TRACK_END_DECEL * tb * tb), u * max(v - TRACK_END_DECEL * tb, 0.0)
 
-    def _heading_before(self, t: float) -> float:
-        """Last walking direction before ``t`` (or the first one)."""
-        k = min(int(np.searchsorted(self.t, t)), len(self.t) - 1)
-        while k > 0:
-            d = self.xy[k] - self.xy[k - 1]
-            if math.hypot(d[0], d[1]) / self.dt > STANDING:
-                return math.atan2(d[1], d[0])
-            k -= 1
-        return self._th0
+    def _walking_direction(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The walking direction at ``ts`` (unwrapped), computed once in time order.
+
+        The path's direction (see HALF_CHORD) while walking; standing below STANDING and
+        walking again only above WALKING (a shuffle about one threshold flipped the
+        direction back and forth); while standing, the direction of the last
+        STOP_STRETCH walked (the spline's direction as it slows down is that of the
+        last few centimetres, noise of the 2.5 Hz track); and it turns at most at
+        MAX_TURN_RATE, as a body does: the raw direction stepped by nearly pi in one
+        control step where a person reversed or restarted. Before the first walk: the
+        first walking direction."""
+        pos = np.array([self._motion(float(t))[0] for t in ts])
+        vel = np.array([self._motion(float(t))[1] for t in ts])
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        # the direction of the path over +-HALF_CHORD about the person: the 2.5 Hz
+        # annotations wobble the spline's tangent within half a second at walking
+        # pace, which a body does not (it swung the desired pose to a stand)
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pos, axis=0).T))])
+        lo = np.clip(np.searchsorted(arc, arc - HALF_CHORD), 0, len(arc) - 1)
+        hi = np.clip(np.searchsorted(arc, arc + HALF_CHORD), 0, len(arc) - 1)
+        chord = pos[hi] - pos[lo]
+        raw = np.where(np.hypot(chord[:, 0], chord[:, 1]) > 0.0, np.arctan2(chord[:, 1], chord[:, 0]),
+                       np.arctan2(vel[:, 1], vel[:, 0]))
+        walking = np.flatnonzero(speed > WALKING)
+        th = float(raw[walking[0]]) if len(walking) else 0.0
+        moving, target = False, th
+        out = np.empty(len(ts))
+        max_step = MAX_TURN_RATE * HEADING_STEP
+        for i in range(len(ts)):
+            if moving and speed[i] < STANDING:
+                moving = False
+                # hold the direction of the last STOP_STRETCH walked
+                j = i
+                while j > 0 and math.hypot(*(pos[i] - pos[j])) < STOP_STRETCH:
+                    j -= 1
+                d = pos[i] - pos[j]
+                if math.hypot(d[0], d[1]) > 0.0:
+                    target = math.atan2(d[1], d[0])
+            elif not moving and speed[i] > WALKING:
+                moving = True
+            if moving:
+                target = float(raw[i])
+            step = math.atan2(math.sin(target - th), math.cos(target - th))
+            th += min(max(step, -max_step), max_step)
+            out[i] = th
+        return out
+
+    def state(self, t: float) -> PersonState:
+        pos, vel = self._motion(t)
+        th = float(np.interp(t, self._ts, self._th))
+        k = min(max(int(t / HEADING_STEP), 0), len(self._ts) - 2)
+        w = float(self._th[k + 1] - self._th[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0
+        return PersonState(float(pos[0]), float(pos[1]), math.atan2(math.sin(th), math.cos(th)),
+                           float(vel[0]), float(vel[1]), w)
+
+
+#: scripted steps: ("walk", seconds, m/s), ("stand", seconds), ("turn", rad), ("back", m, m/s)
+SCRIPT_STEPS = ("walk", "stand", "turn", "back")
+#: a scripted person's speed changes at this rate, m/s^2 (a person does not stop dead)
+SCRIPT_ACCEL = 1.0
+
+
+class ScriptedWalk:
+    """A person following a script of steps, for tests of real-walk behaviour: walk
+    straight on for a time at a speed, stand, turn on the spot (at MAX_TURN_RATE; a
+    positive angle turns left), step back a distance facing the same way. Speed
+    changes ramp at SCRIPT_ACCEL; ``th`` is where the body faces (a step back keeps it).
+    Precomputed at HEADING_STEP and interpolated."""
+
+    def __init__(self, start: tuple[float, float, float], steps: list[tuple[Any, ...]]) -> None:
+        x, y, th = start
+        rows: list[tuple[float, float, float, float]] = [(x, y, th, 0.0)]  # x, y, th, signed speed
+        dt = HEADING_STEP
+        v = 0.0
+
+        def advance(target_v: float) -> None:
+            nonlocal x, y, v
+            v += min(max(target_v - v, -SCRIPT_ACCEL * dt), SCRIPT_ACCEL * dt)
+            x, y = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
+            rows.append((x, y, th, v))
+
+        for step in steps:
+            kind = step[0]
+            if kind not in SCRIPT_STEPS:
+                raise PersonModelError(f"unknown script step {kind!r} ({', '.join(SCRIPT_STEPS)})")
+            if kind == "walk":
+                for _ in range(int(round(float(step[1]) / dt))):
+                    advance(float(step[2]))
+            elif kind == "stand":
+                for _ in range(int(round(float(step[1]) / dt))):
+                    advance(0.0)
+            elif kind == "turn":
+                while abs(v) > 1e-9:
+                    advance(0.0)
+                left = float(step[1])
+                while abs(left) > 1e-12:
+                    d = min(max(left, -MAX_TURN_RATE * dt), MAX_TURN_RATE * dt)
+                    th, left = th + d, left - d
+                    rows.append((x, y, th, 0.0))
+            else:  # back: a distance at a speed, facing forward
+                dist, speed = float(step[1]), float(step[2])
+                x0, y0 = x, y
+                while math.hypot(x - x0, y - y0) < dist - 0.5 * v * v / SCRIPT_ACCEL - 1e-9:
+                    advance(-speed)
+                while abs(v) > 1e-9:
+                    advance(0.0)
+        for _ in range(int(round(1.0 / dt))):
+            advance(0.0)
+        self._rows = np.array(rows)
+        self._ths = np.unwrap(self._rows[:, 2])
+        self.duration = (len(rows) - 1) * dt
+
+    def state(self, t: float) -> PersonState:
+        k = min(max(int(t / HEADING_STEP), 0), len(self._rows) - 2)
+        x, y, _, v = self._rows[k]
+        th = float(self._ths[k])
+        w = float(self._ths[k + 1] - self._ths[k]) / HEADING_STEP if 0.0 <= t <= self.duration else 0.0
+        return PersonState(float(x), float(y), math.atan2(math.sin(th), math.cos(th)),
+                           float(v) * math.cos(th), float(v) * math.sin(th), w)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
@@ -28,7 +29,10 @@ from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.scenario import Scenario
-from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
+from accompany_ros.sim.world import SOURCES, SensorParams, SimWorld, WorldParams
+
+#: how the controller sees the person: a sim pose source through the robot's chain, or the truth
+SENSING = (*SOURCES, "truth")
 
 
 class InProcessRun:
@@ -50,7 +54,7 @@ class InProcessRun:
 
     def step(self, i: int) -> tuple[float, ...]:
         """Step ``i`` (at t = i dt): the row (t, robot x y th, person x y th, v, w,
-        desired x y, reference x y) logged before the base moves."""
+        desired x y, reference x y, alpha_d of the side accompanied) logged before the base moves."""
         t = i * self.dt
         ps = self.person_model.state(t)
         robot = self.robot
@@ -62,7 +66,7 @@ class InProcessRun:
             v, w = self.safety(v, w, self.dt, pose, ps, obstacles)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
-                out.desired.x, out.desired.y, out.reference.x, out.reference.y)
+                out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side))
 
 
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
@@ -75,8 +79,10 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
 
 
 def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig) -> Trajectory:
-    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y)."""
-    return Trajectory(
+    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y, alpha_d)."""
+    alpha_d = log[:, 13]
+    changed = bool(np.any(alpha_d != alpha_desired(sc.side)))
+    return Trajectory(alpha_d=alpha_d if changed else None,
         t=log[:, 0], robot=log[:, 1:4], person=log[:, 4:7], cmd=log[:, 7:9],
         desired=np.column_stack([log[:, 9:11], log[:, 6]]),
         reference=np.column_stack([log[:, 11:13], log[:, 3]]),
@@ -110,7 +116,8 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
     pipe = Pipeline(cfg, supervisor, estimator, safety, frames, external_pose=robot_pose)
     pipe.set_obstacles(sc.obstacles)
     n = int(round(world.duration * world.world.step_hz)) + 1
-    log = np.zeros((n, 13))
+    log = np.zeros((n, 14))
+    side = alpha_desired(sc.side)
     for i in range(n):
         t, robot = world.t, world.robot
         pipe.on_odom(t, world.base.odom, world.base.v, world.base.w, t)
@@ -123,7 +130,22 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
         out = cmd.output
         d = (math.nan, math.nan) if out is None else (out.desired.x, out.desired.y)
         ref = (math.nan, math.nan) if out is None else (out.reference.x, out.reference.y)
-        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref)
+        side = side if out is None else alpha_desired(out.side)  # the stop ramp keeps the last side
+        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref, side)
         if i < n - 1:
             world.step(cmd.v, cmd.w)
     return _trajectory(log, sc, cfg)
+
+
+def run_sensing(sc: Scenario, cfg: ControllerConfig, sensing: str, seed: int | None = None,
+                sensor: SensorParams | None = None) -> Trajectory:
+    """One scenario as the robot would see it: ``sensing`` is a pose source of
+    :data:`SENSING` (:func:`run_sensed`, the node's pipeline) or ``truth`` (:func:`run`, the
+    true person state straight into the controller, as in the paper's tables). ``sensor``
+    overrides the source's parameters (noise, faults); its ``source`` field is replaced."""
+    if sensing == "truth":
+        return run(sc, cfg)
+    if sensing not in SOURCES:
+        raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
+    sensor = dataclasses.replace(sensor or SensorParams(), source=sensing)
+    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed)

@@ -56,7 +56,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.controller import NO_OBSTACLES
-from accompany_ros.core.geometry import quaternion_from_yaw
+from accompany_ros.core.geometry import quaternion_from_yaw, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
 from accompany_ros.nodes.cdr import CdrError, pose_array_xy

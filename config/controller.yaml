@@ -64,3 +64,15 @@ controller:
       decel: 1.5  # m/s^2, deceleration the stop is planned with (capped by limits.a_max)
       reaction_time: 0.15  # s, delay before braking takes effect (control period + base lag)
       person_motion: true  # count a person walking toward the robot against the stopping budget
+    scan:  # LaserScan -> obstacles (accompany_ros/runtime/perception.py), with scan_topic set
+      max_beams: 1440  # scans with more beams are decimated to this many (nearest return per block)
+      cluster_gap: 0.15  # m, neighbouring returns farther apart start a new cluster
+      disc_extent: 0.8  # m, clusters shorter than this are discs, longer ones point sets
+      point_spacing: 0.2  # m, spacing of the points kept along a long cluster
+      point_radius: 0.1  # m, radius of each kept point
+      person_gate: 0.45  # m, returns within this distance of the person estimate are the person
+      max_age: 0.5  # s, scan obstacles expire after this long
+      track_gate: 0.6  # m, a cluster within this distance continues a track
+      moving_speed: 0.3  # m/s, a track faster than this is a mover
+      min_track_age: 0.3  # s, history a track needs before its velocity is used
+      predict_horizon: 3.0  # s, movers are predicted up to this far ahead

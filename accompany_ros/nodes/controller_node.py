@@ -36,6 +36,7 @@ from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
 from accompany_ros.nodes.common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
@@ -44,8 +45,6 @@ FRAME_MODES = ("auto", "robot", "world")
 #: markers are for people watching: 10 Hz is plenty (Hz)
 MARKER_HZ = 10.0
 DIAG_HZ = 1.0
-#: a scan point cluster breaks where neighbours are further apart than this (m)
-SCAN_CLUSTER_GAP = 0.15
 WARN_THROTTLE = 2.0  # s
 
 
@@ -56,10 +55,11 @@ class ControllerNode(Node):
         self.sup_names = declare_specs(self, SupervisorParams)
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
         self.safety_names = declare_specs(self, SafetyParams, "safety.")
+        self.scan_names = declare_specs(self, PerceptionParams, "scan.")
         person_topic = declare(self, "person_topic", "/human/pose", "person pose topic (PoseStamped)")
         odom_topic = declare(self, "odom_topic", "/odom", "odometry topic (Odometry)")
         obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres (PoseArray)")
-        scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source ('' = off)")
+        scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source, e.g. scan ('' = off)")
         cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
         self.stamped = bool(declare(self, "cmd_vel_stamped", False, "publish TwistStamped instead of Twist"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
@@ -71,10 +71,9 @@ class ControllerNode(Node):
             raise ParameterError(f"person_frame_mode: {self.frame_mode!r} is not one of {', '.join(FRAME_MODES)}")
 
         self.cfg, sup_p, est_p, safety_p = self._candidate([])
-        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p)
+        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p, build(PerceptionParams, values(self, self.scan_names, "scan.")))
         self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
         self.centres: NDArray[np.float64] = NO_OBSTACLES
-        self.scan_obstacles: NDArray[np.float64] = NO_OBSTACLES
         self.ticks = 0
         self.tick_times: collections.deque[float] = collections.deque(maxlen=200)
         self.step_ms: collections.deque[float] = collections.deque(maxlen=2000)
@@ -153,27 +152,15 @@ class ControllerNode(Node):
         self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:
-        """Each cluster of scan points becomes one circle (centre, half its extent)."""
-        robot = self.pipe.robot
-        if robot is None:
-            return
-        r = np.asarray(msg.ranges, dtype=float)
-        a = msg.angle_min + msg.angle_increment * np.arange(len(r))
-        ok = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
-        xs = robot.x + r[ok] * np.cos(a[ok] + robot.th)
-        ys = robot.y + r[ok] * np.sin(a[ok] + robot.th)
-        circles = []
-        if len(xs):
-            breaks = np.flatnonzero(np.hypot(np.diff(xs), np.diff(ys)) > SCAN_CLUSTER_GAP) + 1
-            for cx, cy in zip(np.split(xs, breaks), np.split(ys, breaks), strict=True):
-                mx, my = float(cx.mean()), float(cy.mean())
-                circles.append((mx, my, max(float(np.hypot(cx - mx, cy - my).max()), 0.05)))
-        self.scan_obstacles = np.array(circles).reshape(-1, 3)
-        self._update_obstacles()
+        """Walls as point sets, small clusters as tracked discs, the person left out
+        (:mod:`accompany_ros.runtime.perception`, run by the pipeline)."""
+        reason = self.pipe.on_scan(stamp_to_sec(msg.header.stamp), np.asarray(msg.ranges, dtype=float),
+                                   msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
+        if reason is not None:
+            self._reject(reason, "scan", counted=True)
 
     def _update_obstacles(self) -> None:
-        both = self.centres if len(self.scan_obstacles) == 0 else np.vstack([self.centres, self.scan_obstacles])
-        self.pipe.set_obstacles(both)
+        self.pipe.set_obstacles(self.centres)
 
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:

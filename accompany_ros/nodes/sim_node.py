@@ -13,16 +13,20 @@ the loop goes). Without ``publish_clock`` it runs in wall time and stamps with i
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
+import numpy as np
 from geometry_msgs.msg import Pose as PoseMsg
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from numpy.typing import NDArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import LaserScan
 
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.geometry import quaternion_from_yaw
@@ -76,6 +80,8 @@ class SimNode(Node):
         truth_topic = declare(self, "truth_topic", "/human/pose_truth", "true person pose topic")
         odom_topic = declare(self, "odom_topic", "/odom", "odometry topic")
         obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres topic")
+        scan_topic = declare(self, "scan_topic", "scan", "LaserScan topic (scenarios with sensing.obstacles: scan)")
+        self.laser_frame = str(declare(self, "laser_frame", "base_link", "frame of the simulated laser"))
         cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
         self.stamped = bool(declare(self, "cmd_vel_stamped", False, "cmd_vel is TwistStamped"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
@@ -104,6 +110,7 @@ class SimNode(Node):
         self.person_pub = self.create_publisher(PoseStamped, person_topic, qos_profile_sensor_data)
         self.truth_pub = self.create_publisher(PoseStamped, truth_topic, RELIABLE_QOS)
         self.obstacles_pub = self.create_publisher(PoseArray, obstacles_topic, qos_profile_sensor_data)
+        self.scan_pub = self.create_publisher(LaserScan, scan_topic, qos_profile_sensor_data)
         self.cmd_topic = cmd_topic
         self.create_subscription(TwistStamped if self.stamped else Twist, cmd_topic, self._on_cmd, RELIABLE_QOS)
         self.get_logger().info(f"sim ready: {sc.name}, {sensor.source}, {self.world.duration:.1f} s, "
@@ -138,16 +145,31 @@ class SimNode(Node):
             m.header.frame_id = self.odom_frame
             m.pose = _pose(w.person.x, w.person.y, w.person.th)
             self.truth_pub.publish(m)
-        if w.k % max(int(round(w.world.step_hz / OBSTACLE_HZ)), 1) == 0:
+        scan_mode = w.scenario.sensing.obstacles == "scan"
+        if scan_mode and (ranges := w.scan()) is not None:
+            self.scan_pub.publish(self._scan_msg(ranges, t))
+        if not scan_mode and w.k % max(int(round(w.world.step_hz / OBSTACLE_HZ)), 1) == 0:
+            # posts and bystanders as centres (walls reach the controller only through a scan)
             arr = PoseArray()
             self._stamp(arr.header.stamp, t)
             arr.header.frame_id = self.odom_frame
-            arr.poses = [_pose(float(x), float(y), 0.0) for x, y, _ in w.scenario.obstacles]
+            arr.poses = [_pose(float(x), float(y), 0.0) for x, y, _ in w.places.all_discs()]
             self.obstacles_pub.publish(arr)
         if self.publish_clock:
             c = ClockMsg()
             sec_to_stamp(t, c.clock)
             self.clock_pub.publish(c)
+
+    def _scan_msg(self, ranges: NDArray[np.float64], t: float) -> LaserScan:
+        spec = self.world.scenario.sensing.scan
+        m = LaserScan()
+        self._stamp(m.header.stamp, t)
+        m.header.frame_id = self.laser_frame
+        m.angle_min, m.angle_increment = -math.pi, spec.angle_increment
+        m.angle_max = -math.pi + spec.angle_increment * (len(ranges) - 1)
+        m.scan_time, m.range_min, m.range_max = 1.0 / spec.rate, 0.05, spec.range_max
+        m.ranges = [float(r) for r in ranges]
+        return m
 
     def _person_msg(self, s: PoseSample) -> PoseStamped:
         m = PoseStamped()

@@ -8,7 +8,11 @@ Inputs arrive as plain numbers with their stamps (s) and the clock reading ``now
   at its own stamp;
 * :meth:`Pipeline.on_person`: a person position, in the robot frame (AmfiTrack beacon)
   or in odom (VICON); gated, placed, then tracked by the :class:`PersonEstimator`;
-* :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius).
+* :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius);
+* :meth:`Pipeline.on_scan`: a LaserScan's ranges, turned into obstacles by
+  :class:`~accompany_ros.runtime.perception.ScanPerception` (placed with the robot pose
+  at the scan's stamp, the accompanied person removed, expiring); each tick uses the
+  obstacles set plus the scan's unexpired ones.
 
 :meth:`Pipeline.tick` is one control step: the :class:`Supervisor` decides from the input
 ages, the controller computes a command from the estimate while the inputs are fresh,
@@ -32,6 +36,7 @@ from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, Con
 from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import Decision, OdomHistory, StampGate, State, Supervisor, SupervisorParams
 
@@ -52,8 +57,10 @@ class Pipeline:
     """Gates, placement, person tracking, supervision, control law and safety, in that order."""
 
     def __init__(self, cfg: ControllerConfig, supervisor: SupervisorParams | None = None,
-                 estimator: EstimatorParams | None = None, safety: SafetyParams | None = None) -> None:
+                 estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
+                 perception: PerceptionParams | None = None) -> None:
         self.cfg = cfg
+        self.perception = ScanPerception(perception)
         sup_p = supervisor or SupervisorParams()
         self.sup = Supervisor(sup_p, cfg.limits)
         self.estimator = PersonEstimator(estimator or EstimatorParams())
@@ -122,6 +129,26 @@ class Pipeline:
         arr = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         self.obstacles = arr[np.isfinite(arr).all(axis=1)]
 
+    def on_scan(self, stamp: float, ranges: NDArray[np.float64], angle_min: float, angle_increment: float,
+                range_min: float, range_max: float, now: float) -> str | None:
+        """A LaserScan in the robot frame at ``stamp``; the refusal reason, or None if taken."""
+        if not math.isfinite(stamp) or stamp > now + self.sup.p.max_future:
+            return self._refuse("scan", "future" if math.isfinite(stamp) else "non_finite")
+        robot = self.history.at(stamp) or self.robot
+        if robot is None:
+            return self._refuse("scan", "no_odom_at_stamp")
+        person = self.person(stamp)
+        reason = self.perception.on_scan(stamp, robot, ranges, angle_min, angle_increment, range_min, range_max,
+                                         None if person is None else (person.x, person.y))
+        return None if reason is None else self._refuse("scan", reason)
+
+    def current_obstacles(self, now: float, robot: Pose | None) -> NDArray[np.float64]:
+        """The obstacles set plus the scan's unexpired ones."""
+        if robot is None or self.perception.stamp is None:
+            return self.obstacles
+        scan = self.perception.obstacles(now, robot, self.robot_vel[0], self.cfg.robot_radius)
+        return self.obstacles if len(scan) == 0 else np.vstack([self.obstacles, scan])
+
     # --- control step ----------------------------------------------------------------------
     def person(self, now: float) -> PersonState | None:
         return self.estimator.state(now) if self.estimator.initialised else None
@@ -136,10 +163,11 @@ class Pipeline:
         robot = None if self.robot is None else (self.history.at(now) or self.robot)
         person = self.person(now)
         out = None
+        obstacles = self.current_obstacles(now, robot)
         if dec.run and robot is not None and person is not None:
             if dec.reset:
                 self.ctrl.reset()
-            out = self.ctrl.step(now, robot, self.robot_vel, person, self.obstacles)
+            out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles)
             v, w = out.v, out.w
         else:
             v, w = self.sup.stop_command(dt)
@@ -147,7 +175,7 @@ class Pipeline:
         if robot is None:
             v, w = self.safety.limiter(v, w, dt)
         else:
-            v, w = self.safety(v, w, dt, robot, person, self.obstacles)
+            v, w = self.safety(v, w, dt, robot, person, obstacles)
         self.sup.published(v, w)
         changed = dec.changed
         if out is not None:

@@ -231,10 +231,10 @@ class Scenario:
         out: list[Crowd] = []
         for g in self.pedestrians:
             if g.get("model") == "social_force":
-                region = tuple(float(v) for v in g["region"])
+                region = [float(v) for v in g["region"]]
                 if len(region) != 4:
                     raise ScenarioError("pedestrians.region: expected [xmin, ymin, xmax, ymax]")
-                out.append(SocialForceCrowd(int(g["n"]), int(g.get("seed", self.seed)), region))  # type: ignore[arg-type]
+                out.append(SocialForceCrowd(int(g["n"]), int(g.get("seed", self.seed)), (region[0], region[1], region[2], region[3])))
                 continue
             path = self._path(g["file"])
             ids = g.get("ids", "all")

@@ -12,6 +12,11 @@ Faults (issue 5): random dropouts, bursts of dropouts, a scheduled blackout, lat
 jitter, extra noise, a range limit, a one-sample glitch, wheel slip and bias, a delayed
 base (commands reach the wheels late) and odometry that dies.
 The beacon's yaw is deliberately NOT the walking direction (it sits in a pocket).
+
+The scenario's posts, walls and bystanders live in :attr:`SimWorld.places`
+(:class:`~accompany_ros.sim.places.Places`), stepped with the person and the base;
+:meth:`SimWorld.scan` gives the LaserScan ranges due now (at the scenario's scan rate)
+and :meth:`SimWorld.obstacle_centres` what a perfect detector would publish.
 """
 
 from __future__ import annotations
@@ -22,11 +27,13 @@ import heapq
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import BaseParams, param
 from accompany_ros.sim.base import DiffDriveBase
+from accompany_ros.sim.places import Places
 from accompany_ros.sim.scenario import Scenario
 
 SOURCES = ("amfitrack", "vicon")
@@ -98,6 +105,10 @@ class SimWorld:
         self.base = DiffDriveBase(base or BaseParams(), scenario.robot_pose(self.person_model.state(0.0)),
                                   world.slip, (world.wheel_bias_right, world.wheel_bias_left))
         self.person: PersonState = self.person_model.state(0.0)
+        self.places = Places(scenario)
+        self.places.step(0.0, 0.0, self.person, self.base.pose)
+        self._next_scan = 0.0
+        self._scan_rng = np.random.default_rng([int(world.seed), 1])  # the pose noise keeps its own stream
         self._next_sample = 0.0
         self._burst_until = -1.0
         self._queue: list[PoseSample] = []
@@ -128,6 +139,20 @@ class SimWorld:
         self.base.step(v, w, self.dt)
         self.k += 1
         self.person = self.person_model.state(self.t)
+        self.places.step(self.t, self.dt, self.person, self.base.pose)
+
+    def obstacle_centres(self) -> NDArray[np.float64]:
+        """Obstacle discs (x, y, r) in odom as a detector in range would report them now."""
+        return self.places.centres(self.robot)
+
+    def scan(self) -> NDArray[np.float64] | None:
+        """The ranges of a scan due now (robot frame, from -pi, the scenario's increment), or None."""
+        t = self.t
+        spec = self.scenario.sensing.scan
+        if t + 1e-9 < self._next_scan:
+            return None
+        self._next_scan += 1.0 / spec.rate
+        return self.places.scan(self.robot, self.person, spec, self._scan_rng)
 
     def _period(self) -> float:
         s = self.sensor

@@ -1,0 +1,199 @@
+"""Obstacles from a LaserScan the way a robot sees them (no ROS).
+
+One scan (:meth:`ScanPerception.on_scan`) goes through, in bounded time:
+
+1. **Refusal**: a non-finite or non-positive ``angle_increment`` (or angle_min, range
+   limits) refuses the whole scan; the obstacles of the last good scan stay until they
+   expire and the next good scan is used.
+2. **Decimation**: a scan of more than ``max_beams`` beams is cut into that many blocks,
+   each keeping its nearest return (conservative: nothing is made farther away). The
+   work after this step is O(max_beams), so a 100k-beam scan cannot stall the loop.
+3. **Placement** in odom with the robot pose at the scan's stamp; returns within
+   ``person_gate`` of the person estimate are the accompanied person and are dropped
+   (their beacon says where they are; the robot must not avoid its companion).
+4. **Clusters**: consecutive returns closer than ``cluster_gap`` (or, far away, 2.5x the
+   beam spacing at that range) form one cluster. A cluster whose extent is below
+   ``disc_extent`` is a disc (centre = centroid, radius = farthest point + 5 cm); a
+   longer one (a wall, a row of people) is kept as points every ``point_spacing`` along
+   it, each a disc of ``point_radius``, never as one huge disc.
+5. **Tracks**: every small cluster is associated (nearest within ``track_gate``) with a
+   constant-velocity track (alpha-beta filter). A track faster than ``moving_speed``
+   with ``min_track_age`` of history is a mover: besides its current disc, avoidance
+   gets the disc at its predicted position at the time of closest approach with the
+   robot (when that is within ``predict_horizon`` and closer than contact + 0.5 m).
+
+:meth:`ScanPerception.obstacles` gives rows (x, y, r) in odom; everything from a scan
+older than ``max_age`` has expired.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import Pose
+from accompany_ros.core.params import param
+
+Array = NDArray[np.float64]
+#: alpha-beta gains of a cluster track (position, velocity)
+TRACK_ALPHA, TRACK_BETA = 0.5, 0.3
+#: a predicted mover counts when it will come this close (beyond contact), m
+PREDICT_MARGIN = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class PerceptionParams:
+    """Scan -> obstacles (runtime/perception.py)."""
+
+    max_beams: int = param(1440, "scans with more beams are decimated to this many (nearest return per block)", "", 16, 100000)
+    cluster_gap: float = param(0.15, "neighbouring returns farther apart start a new cluster", "m", 0.01, 2.0)
+    disc_extent: float = param(0.8, "clusters shorter than this are discs, longer ones point sets", "m", 0.05, 5.0)
+    point_spacing: float = param(0.2, "spacing of the points kept along a long cluster", "m", 0.02, 2.0)
+    point_radius: float = param(0.1, "radius of each kept point", "m", 0.0, 1.0)
+    person_gate: float = param(0.45, "returns within this distance of the person estimate are the person", "m", 0.0, 2.0)
+    max_age: float = param(0.5, "scan obstacles expire after this long", "s", 0.01, 10.0)
+    track_gate: float = param(0.6, "a cluster within this distance continues a track", "m", 0.05, 5.0)
+    moving_speed: float = param(0.3, "a track faster than this is a mover", "m/s", 0.0, 5.0)
+    min_track_age: float = param(0.3, "history a track needs before its velocity is used", "s", 0.0, 5.0)
+    predict_horizon: float = param(3.0, "movers are predicted up to this far ahead", "s", 0.0, 10.0)
+
+
+@dataclasses.dataclass
+class Track:
+    x: float
+    y: float
+    vx: float
+    vy: float
+    r: float
+    t_first: float
+    t_last: float
+
+
+class ScanPerception:
+    def __init__(self, params: PerceptionParams | None = None) -> None:
+        self.p = params or PerceptionParams()
+        self.stamp: float | None = None
+        self.static: Array = np.zeros((0, 3))  # point sets and non-moving discs of the last scan
+        self.tracks: list[Track] = []
+        self.refused = 0
+
+    def reset(self) -> None:
+        self.stamp, self.static, self.tracks = None, np.zeros((0, 3)), []
+
+    def on_scan(self, stamp: float, robot: Pose, ranges: Array, angle_min: float, angle_increment: float,
+                range_min: float, range_max: float, person_xy: tuple[float, float] | None) -> str | None:
+        """Take one scan (ranges in the robot frame at ``stamp``); the refusal reason, or None."""
+        p = self.p
+        if not all(math.isfinite(v) for v in (stamp, angle_min, angle_increment, range_min, range_max)) \
+                or angle_increment <= 0.0 or range_max <= 0.0:
+            self.refused += 1
+            return "bad_scan"
+        if self.stamp is not None and stamp < self.stamp:
+            self.refused += 1
+            return "out_of_order"
+        r = np.asarray(ranges, dtype=float).ravel()
+        r = np.where(np.isfinite(r) & (r >= range_min) & (r <= range_max), r, np.inf)
+        inc = angle_increment
+        if len(r) > p.max_beams:
+            block = int(math.ceil(len(r) / p.max_beams))
+            pad = (-len(r)) % block
+            blocks = np.concatenate([r, np.full(pad, np.inf)]).reshape(-1, block)
+            a_idx = np.argmin(blocks, axis=1)
+            a = angle_min + inc * (np.arange(len(blocks)) * block + a_idx)
+            r = blocks[np.arange(len(blocks)), a_idx]
+            inc *= block
+        else:
+            a = angle_min + inc * np.arange(len(r))
+        ok = np.isfinite(r)
+        r, a = r[ok], a[ok] + robot.th
+        xs, ys = robot.x + r * np.cos(a), robot.y + r * np.sin(a)
+        if person_xy is not None and len(xs):
+            keep = np.hypot(xs - person_xy[0], ys - person_xy[1]) > p.person_gate
+            xs, ys, r = xs[keep], ys[keep], r[keep]
+        discs: list[tuple[float, float, float]] = []
+        points: list[Array] = []
+        if len(xs):
+            gap = np.maximum(p.cluster_gap, 2.5 * inc * np.minimum(r[1:], r[:-1]))
+            breaks = np.flatnonzero(np.hypot(np.diff(xs), np.diff(ys)) > gap) + 1
+            for cx, cy in zip(np.split(xs, breaks), np.split(ys, breaks), strict=True):
+                mx, my = float(cx.mean()), float(cy.mean())
+                spread = float(np.hypot(cx - mx, cy - my).max())
+                if 2.0 * spread < p.disc_extent:
+                    # a laser sees the near half of a round thing: its centre lies beyond
+                    # the centroid of the returns
+                    ux, uy = mx - robot.x, my - robot.y
+                    n = max(math.hypot(ux, uy), 1e-9)
+                    discs.append((mx + 0.5 * spread * ux / n, my + 0.5 * spread * uy / n, spread + 0.05))
+                else:
+                    seg = np.hypot(np.diff(cx), np.diff(cy))
+                    s = np.concatenate([[0.0], np.cumsum(seg)])
+                    idx = np.unique(np.searchsorted(s, np.arange(0.0, s[-1] + 1e-9, p.point_spacing)).clip(0, len(cx) - 1))
+                    idx = np.union1d(idx, [len(cx) - 1])
+                    points.append(np.column_stack([cx[idx], cy[idx], np.full(len(idx), p.point_radius)]))
+        self._track(stamp, discs)
+        moving = {id(t) for t in self._movers(stamp)}
+        still = [(t.x, t.y, t.r) for t in self.tracks if t.t_last == stamp and id(t) not in moving]
+        self.static = np.vstack([np.zeros((0, 3)), *points, np.array(still).reshape(-1, 3)])
+        self.stamp = stamp
+        return None
+
+    def _track(self, stamp: float, discs: list[tuple[float, float, float]]) -> None:
+        p = self.p
+        live = [t for t in self.tracks if stamp - t.t_last <= p.max_age]
+        free = list(range(len(live)))
+        for x, y, r in discs:
+            best, bi = p.track_gate, -1
+            for j in free:
+                t = live[j]
+                dt = stamp - t.t_last
+                d = math.hypot(t.x + t.vx * dt - x, t.y + t.vy * dt - y)
+                if d < best:
+                    best, bi = d, j
+            if bi < 0:
+                live.append(Track(x, y, 0.0, 0.0, r, stamp, stamp))
+                continue
+            free.remove(bi)
+            t = live[bi]
+            dt = max(stamp - t.t_last, 1e-3)
+            px, py = t.x + t.vx * dt, t.y + t.vy * dt
+            ex, ey = x - px, y - py
+            t.x, t.y = px + TRACK_ALPHA * ex, py + TRACK_ALPHA * ey
+            t.vx, t.vy = t.vx + TRACK_BETA * ex / dt, t.vy + TRACK_BETA * ey / dt
+            t.r, t.t_last = r, stamp
+        self.tracks = live
+
+    def _movers(self, now: float) -> list[Track]:
+        p = self.p
+        return [t for t in self.tracks if now - t.t_last <= p.max_age and t.t_last - t.t_first >= p.min_track_age
+                and math.hypot(t.vx, t.vy) > p.moving_speed]
+
+    def obstacles(self, now: float, robot: Pose, v: float, robot_radius: float) -> Array:
+        """Obstacle discs (x, y, r) in odom at ``now``: nothing once the last scan is older than max_age."""
+        if self.stamp is None or now - self.stamp > self.p.max_age:
+            return np.zeros((0, 3))
+        movers = self._movers(now)
+        if not movers:
+            return self.static
+        m = np.array([(t.x + t.vx * (now - t.t_last), t.y + t.vy * (now - t.t_last), t.vx, t.vy, t.r) for t in movers])
+        return np.vstack([self.static, m[:, [0, 1, 4]],
+                          predicted_discs(m, robot, v, robot_radius, self.p.predict_horizon)])
+
+
+def predicted_discs(movers: Array, robot: Pose, v: float, robot_radius: float, horizon: float) -> Array:
+    """For movers, rows (x, y, vx, vy, r): each one's disc at its time of closest approach
+    to the robot (going on at speed ``v`` along its heading), when that is within
+    ``horizon`` and closer than contact + PREDICT_MARGIN."""
+    m = np.asarray(movers, dtype=float).reshape(-1, 5)
+    if len(m) == 0 or horizon <= 0.0:
+        return np.zeros((0, 3))
+    ux, uy = v * math.cos(robot.th), v * math.sin(robot.th)
+    rx, ry = m[:, 0] - robot.x, m[:, 1] - robot.y
+    wx, wy = m[:, 2] - ux, m[:, 3] - uy
+    ww = np.maximum(wx * wx + wy * wy, 1e-9)
+    tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
+    miss = np.hypot(rx + wx * tc, ry + wy * tc)
+    hit = (tc > 0.0) & (miss < m[:, 4] + robot_radius + PREDICT_MARGIN)
+    return np.column_stack([m[hit, 0] + m[hit, 2] * tc[hit], m[hit, 1] + m[hit, 3] * tc[hit], m[hit, 4]])

@@ -6,6 +6,9 @@ Arrays: ``t`` (N,) in s, ``robot`` and ``person`` (N, 3) as (x, y, th) with the 
 walking direction, ``cmd`` (N, 2) as (v, w); ``desired`` and ``reference`` (N, 3) are
 the controller's X_d and X_u where the runner knows them. A command stream evaluated
 alone has ``robot`` and ``person`` with zero rows (:attr:`commands_only`).
+``walls`` are segments (M, 4); ``bystanders`` (N, K, 2) the positions of people walking
+by, NaN where fewer than K are present; ``forced`` (N,) marks the samples where the
+controller was in a forced formation (tandem, :mod:`accompany_ros.core.formation`).
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ class Trajectory:
     robot_radius: float = 0.3
     desired: Array | None = None
     reference: Array | None = None
+    walls: Array | None = None
+    bystanders: Array | None = None
+    forced: NDArray[np.bool_] | None = None
 
     @property
     def commands_only(self) -> bool:

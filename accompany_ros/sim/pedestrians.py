@@ -79,9 +79,10 @@ class ReplayCrowd:
                 continue
             rows = data[data[:, 1] == i]
             rows = rows[np.argsort(rows[:, 0])]
-            if len(rows) < 2:
+            ts = (rows[:, 0] - f0) * ETH_UCY_SECONDS_PER_FRAME
+            if len(rows) < 2 or ts[-1] < 0.0:  # gone before the run starts
                 continue
-            self.tracks.append(((rows[:, 0] - f0) * ETH_UCY_SECONDS_PER_FRAME, rows[:, 2:4] + np.asarray(shift)))
+            self.tracks.append((ts, rows[:, 2:4] + np.asarray(shift)))
         self._now = np.zeros((0, 4))
 
     def step(self, t: float, dt: float, others: Array, walls: Array) -> None:

@@ -18,22 +18,77 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.controller import AccompanyController
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.perception import PerceptionParams, ScanPerception, predicted_discs
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
 from accompany_ros.sim.base import DiffDriveBase
+from accompany_ros.sim.pedestrians import BYSTANDER_RADIUS
+from accompany_ros.sim.places import Places
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
 
 
+class _Surroundings:
+    """The scenario's places as the controller sees them, in its sensing mode: obstacle
+    discs (``centres``, bystanders also at their predicted closest approach) or a scan
+    through :class:`~accompany_ros.runtime.perception.ScanPerception` (``scan``); and the
+    bystander log for the metrics."""
+
+    def __init__(self, sc: Scenario, cfg: ControllerConfig, perception: PerceptionParams | None, seed: int) -> None:
+        self.sc, self.cfg = sc, cfg
+        self.places = Places(sc, cfg.robot_radius)
+        self.scan_mode = sc.sensing.obstacles == "scan"
+        self.perception = ScanPerception(perception)
+        self.rng = np.random.default_rng([seed, 1])
+        self.next_scan = 0.0
+        self.log: list[NDArray[np.float64]] = []
+        self.cache: NDArray[np.float64] | None = None  # static scenes in centres mode: posts only, once
+
+    def step(self, t: float, dt: float, person: PersonState, robot: Pose) -> None:
+        if dt > 0.0:
+            self.places.step(t, dt, person, robot)
+        self.log.append(self.places.bystanders[:, :2].copy())
+
+    def obstacles(self, t: float, robot: Pose, v: float, person: PersonState | None) -> NDArray[np.float64]:
+        pl = self.places
+        if self.scan_mode:
+            spec = self.sc.sensing.scan
+            if t + 1e-9 >= self.next_scan:
+                self.next_scan += 1.0 / spec.rate
+                ranges = pl.scan(robot, person, spec, self.rng)
+                self.perception.on_scan(t, robot, ranges, -math.pi, spec.angle_increment, 0.05, spec.range_max,
+                                        None if person is None else (person.x, person.y))
+            return self.perception.obstacles(t, robot, v, self.cfg.robot_radius)
+        if len(pl.walls) == 0 and pl.static:
+            return self.sc.obstacles
+        b = pl.bystanders
+        movers = np.column_stack([b, np.full(len(b), BYSTANDER_RADIUS)])
+        pred = predicted_discs(movers, robot, v, self.cfg.robot_radius, PerceptionParams().predict_horizon)
+        return np.vstack([pl.centres(robot), pred])
+
+    def bystanders(self) -> NDArray[np.float64] | None:
+        """(N, K, 2) bystander positions per sample, NaN where fewer were present."""
+        if self.places.static:
+            return None
+        k = max((len(b) for b in self.log), default=0)
+        out = np.full((len(self.log), k, 2), np.nan)
+        for i, b in enumerate(self.log):
+            out[i, : len(b)] = b
+        return out
+
+
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
-        accel_limit: bool | None = None, safety: SafetyLimiter | None = None) -> Trajectory:
+        accel_limit: bool | None = None, safety: SafetyLimiter | None = None,
+        perception: PerceptionParams | None = None) -> Trajectory:
     """Run one scenario in-process, far faster than real time; ``safety`` (if given)
-    filters every command after the controller, as in the node."""
+    filters every command after the controller, as in the node. The controller sees the
+    true person and the scenario's obstacles in its sensing mode (centres or scan)."""
     cfg = dataclasses.replace(cfg, side=scenario.side)
     person_model = scenario.person_model()
     duration = min(scenario.duration, person_model.duration + 5.0)
@@ -42,28 +97,38 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
     ctrl = AccompanyController(cfg, accel_limit)
     p0 = person_model.state(0.0)
     robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(p0))
-    log = np.zeros((n, 13))
+    env = _Surroundings(scenario, cfg, perception, scenario.seed)
+    log = np.zeros((n, 14))
     for i in range(n):
         t = i * dt
         ps = person_model.state(t)
         pose = robot.pose
-        out = ctrl.step(t, pose, (robot.v, robot.w), ps, scenario.obstacles)
+        env.step(t, dt if i else 0.0, ps, pose)
+        obstacles = env.obstacles(t, pose, robot.v, ps)
+        out = ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles)
         v, w = out.v, out.w
         if safety is not None:
-            v, w = safety(v, w, dt, pose, ps, scenario.obstacles)
+            v, w = safety(v, w, dt, pose, ps, obstacles)
         log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
-                  out.desired.x, out.desired.y, out.reference.x, out.reference.y)
+                  out.desired.x, out.desired.y, out.reference.x, out.reference.y, _forced(out))
         robot.step(v, w, dt)
-    return _trajectory(log, scenario, cfg)
+    return _trajectory(log, scenario, cfg, env.bystanders())
 
 
-def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig) -> Trajectory:
-    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y)."""
+def _forced(out: ControlOutput | None) -> float:
+    return float(bool(getattr(out, "forced", False)))
+
+
+def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig,
+                bystanders: NDArray[np.float64] | None = None) -> Trajectory:
+    """Rows (t, robot x y th, person x y th, v, w, desired x y, reference x y, forced)."""
     return Trajectory(
         t=log[:, 0], robot=log[:, 1:4], person=log[:, 4:7], cmd=log[:, 7:9],
         desired=np.column_stack([log[:, 9:11], log[:, 6]]),
         reference=np.column_stack([log[:, 11:13], log[:, 3]]),
         obstacles=sc.obstacles, side=sc.side, rho_d=cfg.rho_d, robot_radius=cfg.robot_radius,
+        walls=sc.walls if len(sc.walls) else None, bystanders=bystanders,
+        forced=log[:, 13] > 0.5,
     )
 
 
@@ -85,20 +150,36 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
     if estimator is None and sensor.source == "amfitrack":
         estimator = amfitrack_estimator()
     pipe = Pipeline(cfg, supervisor, estimator, safety)
-    pipe.set_obstacles(sc.obstacles)
+    scan_mode = sc.sensing.obstacles == "scan"
+    static = len(sc.walls) == 0 and world.places.static
+    pipe.set_obstacles(sc.obstacles if not scan_mode else NO_OBSTACLES)
+    spec = sc.sensing.scan
     n = int(round(world.duration * world.world.step_hz)) + 1
-    log = np.zeros((n, 13))
+    log = np.zeros((n, 14))
+    seen: list[NDArray[np.float64]] = []
     for i in range(n):
         t, robot = world.t, world.robot
         pipe.on_odom(t, robot, world.base.v, world.base.w, t)
         for s in world.sense():
             pipe.on_person(s.stamp, s.x, s.y, s.in_robot_frame, t)
+        if scan_mode:
+            if (ranges := world.scan()) is not None:
+                pipe.on_scan(t, ranges, -math.pi, spec.angle_increment, 0.05, spec.range_max, t)
+        elif not static:
+            pipe.set_obstacles(world.obstacle_centres())
+        seen.append(world.places.bystanders[:, :2].copy())
         cmd = pipe.tick(t)
         p = world.person
         out = cmd.output
         d = (math.nan, math.nan) if out is None else (out.desired.x, out.desired.y)
         ref = (math.nan, math.nan) if out is None else (out.reference.x, out.reference.y)
-        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref)
+        log[i] = (t, robot.x, robot.y, robot.th, p.x, p.y, p.th, cmd.v, cmd.w, *d, *ref, _forced(out))
         if i < n - 1:
             world.step(cmd.v, cmd.w)
-    return _trajectory(log, sc, cfg)
+    bys = None
+    if not world.places.static:
+        k = max(len(b) for b in seen)
+        bys = np.full((len(seen), k, 2), np.nan)
+        for j, b in enumerate(seen):
+            bys[j, : len(b)] = b
+    return _trajectory(log, sc, cfg, bys)

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,27 +14,44 @@ from numpy.typing import NDArray
 from accompany_ros.core.accompany import PersonState
 from accompany_ros.sim.person import PersonModel
 
-#: corners of a waypoint path are rounded with this many Chaikin passes (a person turns
-#: a corner on an arc of roughly a quarter of the shorter leg, not on the spot)
-CHAIKIN_PASSES = 4
+#: a person turns a corner of a waypoint path on an arc of this radius (less where a leg
+#: is too short for it), not on the spot
+CORNER_RADIUS = 1.5  # m
 PATH_SPACING = 0.02  # m between points of the densified path
 
 
-def waypoint_path(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """A dense, corner-rounded polyline through ``points`` (K >= 2, first and last kept)."""
+def waypoint_path(points: NDArray[np.float64], radius: float = CORNER_RADIUS) -> NDArray[np.float64]:
+    """A dense polyline through ``points`` (K >= 2) with every corner filleted by an arc."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
-    for _ in range(CHAIKIN_PASSES):
-        q = 0.75 * p[:-1] + 0.25 * p[1:]
-        r = 0.25 * p[:-1] + 0.75 * p[1:]
-        mid = np.empty((2 * len(q), 2))
-        mid[0::2], mid[1::2] = q, r
-        p = np.vstack([p[:1], mid, p[-1:]])
-    seg = np.hypot(*np.diff(p, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    keep = np.concatenate([[True], seg > 1e-9])
-    p, s = p[keep], s[keep]
-    u = np.linspace(0.0, s[-1], max(int(s[-1] / PATH_SPACING), 2) + 1)
-    return np.column_stack([np.interp(u, s, p[:, 0]), np.interp(u, s, p[:, 1])])
+    pieces = [p[:1]]
+    start = p[0]
+    for i in range(1, len(p) - 1):
+        a, b = p[i] - p[i - 1], p[i + 1] - p[i]
+        la, lb = float(np.hypot(*a)), float(np.hypot(*b))
+        a, b = a / la, b / lb
+        turn = math.atan2(a[0] * b[1] - a[1] * b[0], float(a @ b))
+        if abs(turn) < 1e-6:
+            continue
+        tan_len = min(radius * math.tan(abs(turn) / 2.0), 0.5 * la, 0.5 * lb)
+        r = tan_len / math.tan(abs(turn) / 2.0)
+        t1 = p[i] - a * tan_len
+        sign = 1.0 if turn > 0.0 else -1.0
+        centre = t1 + sign * r * np.array([-a[1], a[0]])
+        a0 = math.atan2(t1[1] - centre[1], t1[0] - centre[0])
+        n = max(int(abs(turn) * r / PATH_SPACING), 2)
+        ang = a0 + sign * np.linspace(0.0, abs(turn), n)
+        pieces += [_line(start, t1), np.column_stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang)])]
+        start = p[i] + b * tan_len
+    pieces.append(_line(start, p[-1]))
+    out = np.vstack(pieces)
+    keep = np.concatenate([[True], np.hypot(*np.diff(out, axis=0).T) > 1e-9])
+    return out[keep]
+
+
+def _line(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    n = max(int(np.hypot(*(b - a)) / PATH_SPACING), 1)
+    u = np.linspace(0.0, 1.0, n + 1)[:, None]
+    return a + u * (b - a)
 
 
 @dataclasses.dataclass

@@ -56,6 +56,13 @@ controller:
       d_s: 1.5  # m, spring rest length, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the spring force on v
       k_w: 4.0  # rad/m, share of the spring force on w
+    formation:  # beside / tandem and the side to walk on (accompany_ros/core/formation.py)
+      enabled: true  # drop behind the person where the side-by-side slot is blocked
+      margin: 0.1  # m, free space the slot needs beyond the robot footprint
+      lookahead: 2.5  # s, how far ahead the slot is checked on the predicted walk
+      hold: 1.0  # s, the slot must be free this long before the robot comes back beside
+      side_after: 2.0  # s, own side blocked this long (other side free) -> change side
+      tandem_distance: 1.0  # m, distance behind the person along their trail in tandem
     safety:  # the safety limiter after the control law (accompany_ros/safety.py)
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)
       person_min: 0.45  # m, hard minimum robot-person distance, centre to centre
@@ -69,7 +76,7 @@ controller:
       cluster_gap: 0.15  # m, neighbouring returns farther apart start a new cluster
       disc_extent: 0.8  # m, clusters shorter than this are discs, longer ones point sets
       point_spacing: 0.2  # m, spacing of the points kept along a long cluster
-      point_radius: 0.1  # m, radius of each kept point
+      point_radius: 0.02  # m, radius of each kept point
       person_gate: 0.45  # m, returns within this distance of the person estimate are the person
       max_age: 0.5  # s, scan obstacles expire after this long
       track_gate: 0.6  # m, a cluster within this distance continues a track

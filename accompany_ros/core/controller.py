@@ -1,5 +1,6 @@
 """The accompanying controller: one following method, one avoidance term, the limiter.
 
+    formation   beside (X_d, the paper) | tandem where there is no room   -> target
     method      admittance (eq 6-13) | pid | vsm         -> u_0 = (v, w)
     avoidance   bd (eq 14-16) | bd2 | apf | vsm | none   -> u = u_0 + sum u_ob
     limiter     velocity box, optional acceleration limit -> published command
@@ -24,6 +25,7 @@ from accompany_ros.core.avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvo
 from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
+from accompany_ros.core.formation import Formation
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig
@@ -42,6 +44,8 @@ class ControlOutput:
     force: tuple[float, float]
     sigma_active: bool
     avoiding: bool
+    forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
+    side: str = "left"  # the side the robot walks on now
 
 
 class AccompanyController:
@@ -53,7 +57,13 @@ class AccompanyController:
         self.admittance = AdmittanceFilter(cfg.admittance, cfg.rho_d)
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
+        self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
         self.t_prev: float | None = None
+
+    @property
+    def side(self) -> str:
+        """The side the robot walks on (explicit state: the formation rule may change it)."""
+        return self.formation.side
 
     def reset(self) -> None:
         self.t_prev = None
@@ -61,6 +71,7 @@ class AccompanyController:
         self.inner.reset()
         self.limiter.prev = None
         self.bd.reset()
+        self.formation.reset(self.cfg.side)
 
     def step(
         self,
@@ -78,8 +89,11 @@ class AccompanyController:
         dt = 1.0 / cfg.rate_hz if self.t_prev is None else t - self.t_prev
         first = self.t_prev is None
         self.t_prev = t
-        xd = desired_pose(person, cfg.side, cfg.rho_d)
-        xd_vel = desired_velocity(person, cfg.side, cfg.rho_d)
+        side = self.side
+        target = self.formation.update(t, person, robot, obstacles, desired_pose(person, side, cfg.rho_d),
+                                       desired_velocity(person, side, cfg.rho_d))
+        xd, xd_vel = target.pose, target.velocity
+        obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, obstacles, person)
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
@@ -105,7 +119,7 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0)
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
 
     def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg
@@ -113,7 +127,7 @@ class AccompanyController:
             return 0.0, 0.0
         if cfg.avoidance in ("bd", "bd2"):
             return self.bd(robot, obstacles, cfg.robot_radius,
-                           lambda: predict(person, cfg.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
+                           lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
         if cfg.avoidance == "apf":
             return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
         if cfg.avoidance == "vsm":

@@ -138,6 +138,18 @@ class VSMAvoidParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class FormationParams:
+    """Beside / tandem and the side to walk on (core/formation.py)."""
+
+    enabled: bool = param(True, "drop behind the person where the side-by-side slot is blocked")
+    margin: float = param(0.1, "free space the slot needs beyond the robot footprint", "m", 0.0, 2.0)
+    lookahead: float = param(2.5, "how far ahead the slot is checked on the predicted walk", "s", 0.0, 10.0)
+    hold: float = param(1.0, "the slot must be free this long before the robot comes back beside", "s", 0.0, 30.0)
+    side_after: float = param(2.0, "own side blocked this long (other side free) -> change side", "s", 0.0, 600.0)
+    tandem_distance: float = param(1.0, "distance behind the person along their trail in tandem", "m", 0.3, 5.0)
+
+
+@dataclasses.dataclass(frozen=True)
 class ControllerConfig:
     """Everything the accompanying controller needs."""
 
@@ -159,6 +171,7 @@ class ControllerConfig:
     bd: BDParams = dataclasses.field(default_factory=BDParams)
     apf: APFParams = dataclasses.field(default_factory=APFParams)
     vsm_avoid: VSMAvoidParams = dataclasses.field(default_factory=VSMAvoidParams)
+    formation: FormationParams = dataclasses.field(default_factory=FormationParams)
 
     def check(self) -> None:
         """Consistency rules that involve more than one field."""

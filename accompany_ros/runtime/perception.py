@@ -52,7 +52,7 @@ class PerceptionParams:
     cluster_gap: float = param(0.15, "neighbouring returns farther apart start a new cluster", "m", 0.01, 2.0)
     disc_extent: float = param(0.8, "clusters shorter than this are discs, longer ones point sets", "m", 0.05, 5.0)
     point_spacing: float = param(0.2, "spacing of the points kept along a long cluster", "m", 0.02, 2.0)
-    point_radius: float = param(0.1, "radius of each kept point", "m", 0.0, 1.0)
+    point_radius: float = param(0.02, "radius of each kept point", "m", 0.0, 1.0)
     person_gate: float = param(0.45, "returns within this distance of the person estimate are the person", "m", 0.0, 2.0)
     max_age: float = param(0.5, "scan obstacles expire after this long", "s", 0.01, 10.0)
     track_gate: float = param(0.6, "a cluster within this distance continues a track", "m", 0.05, 5.0)

@@ -28,8 +28,10 @@ from accompany_ros.sim.scenario import ScanSpec, Scenario
 Array = NDArray[np.float64]
 
 #: a wall is given to the controller as discs of this radius ... (m)
-WALL_POINT_RADIUS = 0.1
-#: ... this far apart along it (m); 2x the radius leaves no gap a robot could aim through
+WALL_POINT_RADIUS = 0.02
+#: ... this far apart along it (m): far less than the robot's diameter, so no gap between
+#: points looks passable, and the clearance to the points is within 1 cm of the clearance
+#: to the wall wherever the robot is 0.5 m or more from it
 WALL_POINT_SPACING = 0.2
 #: the obstacle detector's range for ``centres`` (m)
 SENSOR_RANGE = 4.0

@@ -1,0 +1,194 @@
+"""Formation change: beside the person where there is room, behind them (tandem) where
+there is not, and which side to walk on. The one home of these rules.
+
+The paper's controller is the default: in open space the robot walks beside the person
+at X_d (eq 4) and nothing here acts. Each control step :meth:`Formation.update` looks at
+the *slot*, the side-by-side pose X_d, over the next ``lookahead`` seconds of the
+person's predicted walk (constant speed and turn rate, :func:`accompany.predict`):
+
+* the slot is **blocked** when an obstacle (post, wall point, bystander, as discs) comes
+  within ``robot_radius + margin`` of the slot centre, or of the straight line from the
+  person to the slot (the robot has to get there past it): too narrow a corridor, a
+  doorway, a post on the robot's path, people walking toward the pair;
+* **beside -> tandem** as soon as the slot is blocked anywhere within the lookahead: the
+  target becomes the point of the person's own trail ``tandem_distance`` behind them (a
+  robot following in their footsteps goes where they could go, round an L-turn too);
+* **tandem -> beside** once the slot has been free over the whole lookahead for
+  ``hold`` seconds (hysteresis: a corridor of posts does not make it switch every post);
+* **side change** (:func:`choose_side`): while in tandem because the robot's side has
+  been blocked for ``side_after`` seconds and the other side has been free for ``hold``,
+  the robot comes back beside on the other side. It goes there from behind the person,
+  so it changes side round their back, never across their front.
+
+``forced`` is true from the change to tandem until the robot is back beside (inside
+the comfort band, at most RETURN_TIME after the change back), so the metrics can tell
+time out of the band that the place forced from time the controller failed.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict
+from accompany_ros.core.params import FormationParams
+
+#: the person's trail is kept at this spacing (m) ...
+TRAIL_STEP = 0.05
+#: ... and this long (m); longer than any tandem distance
+TRAIL_LENGTH = 5.0
+#: steps of the slot check over the lookahead (s)
+CHECK_STEP = 0.25
+#: the person is walking above this speed (m/s); a standing person keeps the formation
+WALKING = 0.2
+OTHER = {"left": "right", "right": "left"}
+
+
+def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstacles: NDArray[np.float64],
+            clearance: float) -> NDArray[np.bool_]:
+    """For each (person, slot) pair (N, 2), whether an obstacle disc (x, y, r) comes within
+    ``clearance`` of the slot or of the segment person -> slot."""
+    if len(obstacles) == 0:
+        return np.zeros(len(slot_xy), dtype=bool)
+    a = person_xy[:, None, :]
+    ab = (slot_xy - person_xy)[:, None, :]
+    c = obstacles[None, :, :2]
+    den = np.maximum(np.sum(ab * ab, axis=2), 1e-12)
+    u = np.clip(np.sum((c - a) * ab, axis=2) / den, 0.0, 1.0)
+    near = a + u[:, :, None] * ab
+    d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
+    return np.any(d < clearance, axis=1)
+
+
+def choose_side(side: str, in_tandem: bool, own_blocked_for: float, other_free_for: float,
+                p: FormationParams) -> str:
+    """The side to walk on: the other one only from tandem (round the person's back), when
+    the own side has been blocked for ``side_after`` and the other free for ``hold``."""
+    if in_tandem and own_blocked_for >= p.side_after and other_free_for >= p.hold:
+        return OTHER[side]
+    return side
+
+
+@dataclasses.dataclass(frozen=True)
+class FormationTarget:
+    """What the follower should track this step."""
+
+    pose: Pose
+    velocity: tuple[float, float, float]
+    tandem: bool
+    forced: bool
+    side: str
+
+
+class Formation:
+    """Beside/tandem state, the side, and the person's trail (see the module docstring)."""
+
+    def __init__(self, p: FormationParams, side: str, rho_d: float, robot_radius: float) -> None:
+        self.p = p
+        self.rho_d = rho_d
+        self.robot_radius = robot_radius
+        self.reset(side)
+
+    def reset(self, side: str) -> None:
+        self.side = side
+        self.tandem = False
+        self.forced = False
+        self.trail: collections.deque[tuple[float, float]] = collections.deque(
+            maxlen=int(TRAIL_LENGTH / TRAIL_STEP) + 1)
+        self.own_blocked_since: float | None = None
+        self.own_free_since: float | None = None
+        self.other_free_since: float | None = None
+        self.t_beside: float | None = None  # when the robot was sent back beside
+
+    def _slot_blocked(self, person: PersonState, side: str, obstacles: NDArray[np.float64]) -> bool:
+        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
+        ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
+        return bool(np.any(blocked(ppath, slots, obstacles, self.robot_radius + self.p.margin)))
+
+    def _behind(self, person: PersonState) -> Pose:
+        """The point of the person's trail ``tandem_distance`` behind them (straight back
+        while the trail is shorter)."""
+        want = self.p.tandem_distance
+        px, py = person.x, person.y
+        walked = 0.0
+        for x, y in reversed(self.trail):
+            step = math.hypot(x - px, y - py)
+            if walked + step >= want and step > 0.0:
+                u = (want - walked) / step
+                tx, ty = px + u * (x - px), py + u * (y - py)
+                return Pose(tx, ty, math.atan2(person.y - ty, person.x - tx) if walked > 0.0 else person.th)
+            walked += step
+            px, py = x, y
+        return Pose(person.x - want * math.cos(person.th), person.y - want * math.sin(person.th), person.th)
+
+    def relevant(self, obstacles: NDArray[np.float64], robot: Pose, person: PersonState) -> NDArray[np.float64]:
+        """The obstacles avoidance should steer round: all of them beside the person; in
+        tandem only those the robot would touch following the person's trail from where
+        it is (the jambs of a doorway the person walks through are the safety limiter's
+        business, not reasons to swerve)."""
+        if not self.tandem or len(obstacles) == 0:
+            return obstacles
+        pts = [(person.x, person.y)]
+        for x, y in reversed(self.trail):
+            pts.append((x, y))
+            if math.hypot(x - robot.x, y - robot.y) < TRAIL_STEP * 2 or len(pts) * TRAIL_STEP > self.p.tandem_distance * 2:
+                break
+        pts.append((robot.x, robot.y))
+        path = np.array(pts)
+        a, b = path[:-1], path[1:]
+        keep = np.ones(len(obstacles), dtype=bool)
+        d = np.full(len(obstacles), np.inf)
+        for (ax, ay), (bx, by) in zip(a, b, strict=True):
+            ex, ey = bx - ax, by - ay
+            den = max(ex * ex + ey * ey, 1e-12)
+            u = np.clip(((obstacles[:, 0] - ax) * ex + (obstacles[:, 1] - ay) * ey) / den, 0.0, 1.0)
+            d = np.minimum(d, np.hypot(obstacles[:, 0] - ax - u * ex, obstacles[:, 1] - ay - u * ey))
+        keep = d - obstacles[:, 2] < self.robot_radius
+        return obstacles[keep]
+
+    def update(self, t: float, person: PersonState, robot: Pose, obstacles: NDArray[np.float64],
+               beside: Pose, beside_vel: tuple[float, float, float]) -> FormationTarget:
+        """The target for this step; ``beside`` is X_d on the current side, ``beside_vel`` its rate."""
+        p = self.p
+        if not self.trail or math.hypot(person.x - self.trail[-1][0], person.y - self.trail[-1][1]) >= TRAIL_STEP:
+            self.trail.append((person.x, person.y))
+        if not p.enabled:
+            return FormationTarget(beside, beside_vel, False, False, self.side)
+        own = self._slot_blocked(person, self.side, obstacles)
+        other = self._slot_blocked(person, OTHER[self.side], obstacles)
+        self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) if own else None
+        self.own_free_since = None if own else (self.own_free_since if self.own_free_since is not None else t)
+        self.other_free_since = None if other else (self.other_free_since if self.other_free_since is not None else t)
+        if not self.tandem and own:
+            self.tandem, self.forced, self.t_beside = True, True, None
+        elif self.tandem:
+            since = lambda s: 0.0 if s is None else t - s  # noqa: E731
+            side = choose_side(self.side, True, since(self.own_blocked_since), since(self.other_free_since), p)
+            if side != self.side:  # leave tandem next step, beside on the new side (free for hold)
+                self.side = side
+                self.own_blocked_since, self.own_free_since = None, t - p.hold
+            elif since(self.own_free_since) >= p.hold:
+                self.tandem, self.t_beside = False, t
+        if self.tandem:
+            speed = math.hypot(person.vx, person.vy)
+            target = self._behind(person)
+            return FormationTarget(target, (speed * math.cos(target.th), speed * math.sin(target.th), person.w),
+                                   True, True, self.side)
+        if self.forced and self.t_beside is not None:
+            rho = math.hypot(robot.x - person.x, robot.y - person.y)
+            bearing = math.atan2(robot.y - person.y, robot.x - person.x) - person.th
+            err = math.atan2(math.sin(bearing - alpha_desired(self.side)), math.cos(bearing - alpha_desired(self.side)))
+            back = abs(rho - self.rho_d) <= RETURN_TOL[0] and abs(err) <= RETURN_TOL[1]
+            if back or t - self.t_beside > RETURN_TIME:
+                self.forced = False
+        return FormationTarget(beside, beside_vel, False, self.forced, self.side)
+
+
+#: back beside: |rho - rho_d| (m) and |alpha - alpha_d| (rad) within these (as metrics.RETURN_TOL)
+RETURN_TOL = (0.2, 0.35)
+#: the return after a forced formation counts as forced for at most this long (s)
+RETURN_TIME = 5.0

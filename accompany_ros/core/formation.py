@@ -11,8 +11,11 @@ person's predicted walk (constant speed and turn rate, :func:`accompany.predict`
   person to the slot (the robot has to get there past it): too narrow a corridor, a
   doorway, a post on the robot's path, people walking toward the pair;
 * **beside -> tandem** as soon as the slot is blocked anywhere within the lookahead: the
-  target becomes the point of the person's own trail ``tandem_distance`` behind them (a
-  robot following in their footsteps goes where they could go, round an L-turn too);
+  target moves, within ``shift_time``, round the person's back (polar: bearing and
+  distance from the person blend) to the point of the person's own trail
+  ``tandem_distance`` behind them (a robot following in their footsteps goes where they
+  could go, round an L-turn too). A target jumping there made the robot, which cannot
+  reverse, turn away and drive a loop;
 * **tandem -> beside** once the slot has been free over the whole lookahead for
   ``hold`` seconds (hysteresis: a corridor of posts does not make it switch every post);
 * **side change** (:func:`choose_side`): while in tandem because the robot's side has
@@ -103,11 +106,31 @@ class Formation:
         self.own_free_since: float | None = None
         self.other_free_since: float | None = None
         self.t_beside: float | None = None  # when the robot was sent back beside
+        self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
+        self.t_prev: float | None = None
 
     def _slot_blocked(self, person: PersonState, side: str, obstacles: NDArray[np.float64]) -> bool:
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
         ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
         return bool(np.any(blocked(ppath, slots, obstacles, self.robot_radius + self.p.margin)))
+
+    def _between(self, person: PersonState, blend: float) -> Pose:
+        """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
+        round the person's back on the current side (a straight line would cut through
+        the intimate zone; round the front would cross the person's way)."""
+        behind = self._behind(person)
+        bx, by = behind.x - person.x, behind.y - person.y
+        r_b = math.hypot(bx, by)
+        a_side = alpha_desired(self.side)
+        a_b = math.atan2(by, bx) - person.th  # near pi; unwrap it onto the side's half
+        a_b = math.fmod(a_b, 2.0 * math.pi)
+        if a_side > 0.0 and a_b < 0.0:
+            a_b += 2.0 * math.pi
+        elif a_side < 0.0 and a_b > 0.0:
+            a_b -= 2.0 * math.pi
+        a = blend * a_side + (1.0 - blend) * a_b + person.th
+        r = blend * self.rho_d + (1.0 - blend) * r_b
+        return Pose(person.x + r * math.cos(a), person.y + r * math.sin(a), person.th)
 
     def _behind(self, person: PersonState) -> Pose:
         """The point of the person's trail ``tandem_distance`` behind them (straight back
@@ -173,11 +196,13 @@ class Formation:
                 self.own_blocked_since, self.own_free_since = None, t - p.hold
             elif since(self.own_free_since) >= p.hold:
                 self.tandem, self.t_beside = False, t
-        if self.tandem:
-            speed = math.hypot(person.vx, person.vy)
-            target = self._behind(person)
-            return FormationTarget(target, (speed * math.cos(target.th), speed * math.sin(target.th), person.w),
-                                   True, True, self.side)
+        dt = 0.0 if self.t_prev is None else max(t - self.t_prev, 0.0)
+        self.t_prev = t
+        rate = dt / p.shift_time if p.shift_time > 0.0 else 1.0
+        self.blend = max(self.blend - rate, 0.0) if self.tandem else min(self.blend + rate, 1.0)
+        if self.blend < 1.0:
+            target = self._between(person, self.blend)
+            return FormationTarget(target, (person.vx, person.vy, person.w), self.tandem, True, self.side)
         if self.forced and self.t_beside is not None:
             rho = math.hypot(robot.x - person.x, robot.y - person.y)
             bearing = math.atan2(robot.y - person.y, robot.x - person.x) - person.th

@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, soak, tables
+    from accompany_ros.bench import demo, faults, soak, suite, tables
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     bl.set_defaults(func=_latency)
     faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
+    suite.add_suite_arguments(bsub.add_parser("suite", help="every method in corridors, doorways, crowds (config/scenarios/suite)"))
 
     tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
     ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")

@@ -24,6 +24,13 @@ Definitions (the paper leaves these open):
   robot has not returned to accompanying within RETURN_TIME = 5 s after its closest
   approach to the obstacle; returned means |rho - rho_d| <= 0.2 m and
   |alpha - alpha_d| <= 0.35 rad held for 1 s.
+* Walls (segments) count as obstacles: ``collisions`` and ``min_obstacle_clearance``
+  take the nearer of posts and walls. Bystanders (people walking by, (N, K, 2) with NaN
+  for absent ones) are discs of BYSTANDER_RADIUS: contact with one is a collision too,
+  and ``min_bystander_distance`` is the smallest edge-to-edge clearance to any of them.
+* t_forced: the part of T_uc spent in a formation the place forced (``forced`` samples,
+  :mod:`accompany_ros.core.formation`: tandem and the way back beside); T_uc - t_forced is
+  the time the controller itself left the band.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from accompany_ros.core import segments
 from accompany_ros.core.accompany import alpha_desired, zeta_arrays
 from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.geometry import wrap_array
@@ -49,6 +57,7 @@ RETURN_TIME = 5.0  # s
 RETURN_TOL = (0.2, 0.35)  # rho m, alpha rad
 RETURN_HOLD = 1.0  # s
 STILL_SPEED = 0.02  # m/s, |v| below this counts as not moving
+BYSTANDER_RADIUS = 0.25  # m, body of a person walking by
 
 Array = NDArray[np.float64]
 
@@ -94,7 +103,9 @@ def rms(x: Array) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
 
 
-def t_uncomfortable(t: Array, rho: Array, band: tuple[float, float] = COMFORT_BAND) -> float:
+def t_uncomfortable(t: Array, rho: Array, band: tuple[float, float] = COMFORT_BAND,
+                   only: NDArray[np.bool_] | None = None) -> float:
+    """T_uc; with ``only``, just the out-of-band samples where ``only`` is true."""
     inside = (rho >= band[0]) & (rho <= band[1])
     first = np.flatnonzero(inside)
     if len(first) == 0:
@@ -102,7 +113,26 @@ def t_uncomfortable(t: Array, rho: Array, band: tuple[float, float] = COMFORT_BA
     dt = sample_dt(t)
     out = ~inside
     out[: first[0]] = False
+    if only is not None:
+        out &= only
     return float(np.sum(dt[out]))
+
+
+def static_clearance(robot_xy: Array, obstacles: Array, walls: Array | None, robot_radius: float) -> Array:
+    """Edge-to-edge clearance of every robot position to the nearest post or wall."""
+    clear = clearance(robot_xy, obstacles, robot_radius)
+    if walls is not None and len(walls):
+        clear = np.minimum(clear, segments.distance(robot_xy, walls) - robot_radius)
+    return clear
+
+
+def bystander_clearance(robot_xy: Array, bystanders: Array | None, robot_radius: float) -> Array:
+    """Edge-to-edge clearance of every robot position to the nearest bystander present (inf if none)."""
+    if bystanders is None or bystanders.shape[1] == 0:
+        return np.full(len(robot_xy), np.inf)
+    d = np.hypot(bystanders[:, :, 0] - robot_xy[:, None, 0], bystanders[:, :, 1] - robot_xy[:, None, 1])
+    d = np.where(np.isfinite(d), d, np.inf)
+    return np.min(d, axis=1) - BYSTANDER_RADIUS - robot_radius
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,6 +152,8 @@ class Metrics:
     proxemics: dict[str, float]
     time_still: float
     jerk_rms: float
+    t_forced: float = 0.0
+    min_bystander_distance: float = math.inf
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -135,7 +167,8 @@ def count_contacts(t: Array, clear: Array) -> int:
 
 def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str, rho_d: float,
             obstacles: Array | None = None, robot_radius: float = 0.3,
-            u_prev: tuple[float, float] | None = None) -> Metrics:
+            u_prev: tuple[float, float] | None = None, walls: Array | None = None,
+            bystanders: Array | None = None, forced: NDArray[np.bool_] | None = None) -> Metrics:
     """All metrics of one run."""
     if len(t) < 2:
         raise ValueError("need at least two samples")
@@ -147,7 +180,8 @@ def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str, rho_d:
     head = cmd[: end + 1] if u_prev is None else np.vstack([u_prev, cmd[: end + 1]])
     dcmd = np.diff(head, axis=0)
     obs = np.zeros((0, 3)) if obstacles is None else obstacles
-    clear = clearance(robot[:, :2], obs, robot_radius)
+    clear = static_clearance(robot[:, :2], obs, walls, robot_radius)
+    by_clear = bystander_clearance(robot[:, :2], bystanders, robot_radius)
     dt = sample_dt(t)
     tt = np.diff(t)
     tt = np.where(tt > 0, tt, np.nan)
@@ -168,14 +202,16 @@ def compute(t: Array, robot: Array, person: Array, cmd: Array, side: str, rho_d:
         e_rms={"rho": rms(err[win, 0]), "alpha": rms(err[win, 1]), "beta": rms(err[win, 2])},
         v_rms={"v": rms(dcmd[:, 0]), "w": rms(dcmd[:, 1])},
         t_uc=t_uncomfortable(t, rho),
-        collisions=count_contacts(t, clear),
+        collisions=count_contacts(t, np.minimum(clear, by_clear)),
         min_person_distance=float(np.min(rho)),
-        min_obstacle_clearance=float(np.min(clear)) if len(obs) else float("inf"),
+        min_obstacle_clearance=float(np.min(clear)) if len(obs) or (walls is not None and len(walls)) else float("inf"),
         path_length=float(np.sum(np.hypot(np.diff(robot[:, 0]), np.diff(robot[:, 1])))),
         peak_accel={"v": float(np.nanmax(np.abs(acc[:, 0]))), "w": float(np.nanmax(np.abs(acc[:, 1])))},
         proxemics=prox,
         time_still=float(np.sum(dt[np.abs(cmd[:, 0]) < STILL_SPEED])),
         jerk_rms=rms(jerk[np.isfinite(jerk)]),
+        t_forced=0.0 if forced is None else t_uncomfortable(t, rho, only=np.asarray(forced, dtype=bool)),
+        min_bystander_distance=float(np.min(by_clear)),
     )
 
 

@@ -48,4 +48,5 @@ class Trajectory:
         if self.commands_only:
             raise ValueError("a command-only trajectory has no accompanying metrics")
         return compute(self.t, self.robot, self.person, self.cmd, self.side, self.rho_d,
-                       self.obstacles, self.robot_radius, u_prev=u_prev)
+                       self.obstacles, self.robot_radius, u_prev=u_prev, walls=self.walls,
+                       bystanders=self.bystanders, forced=self.forced)

@@ -28,12 +28,11 @@ from numpy.typing import NDArray
 
 from accompany_ros.core import segments
 from accompany_ros.core.errors import AccompanyError
+from accompany_ros.core.metrics import BYSTANDER_RADIUS
 from accompany_ros.sim.person import ETH_UCY_SECONDS_PER_FRAME
 
 Array = NDArray[np.float64]
 
-#: body radius of a bystander, m
-BYSTANDER_RADIUS = 0.25
 TAU = 0.5  # s, relaxation to the desired velocity
 A = 2.0  # m/s^2, walker-walker repulsion at contact
 B = 0.3  # m, its range

@@ -8,8 +8,9 @@ person's predicted walk (constant speed and turn rate, :func:`accompany.predict`
 
 * the slot is **blocked** when an obstacle (post, wall point, bystander, as discs) comes
   within ``robot_radius + margin`` of the slot centre, or of the straight line from the
-  person to the slot (the robot has to get there past it): too narrow a corridor, a
-  doorway, a post on the robot's path, people walking toward the pair;
+  person to the slot, or (now) of the line from the robot to the slot (the robot has to
+  get there past it): too narrow a corridor, a doorway, a post on the robot's path,
+  people walking toward the pair;
 * **beside -> tandem** as soon as the slot is blocked anywhere within the lookahead: the
   target moves, within ``shift_time``, round the person's back (polar: bearing and
   distance from the person blend) to the point of the person's own trail
@@ -109,10 +110,14 @@ class Formation:
         self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
         self.t_prev: float | None = None
 
-    def _slot_blocked(self, person: PersonState, side: str, obstacles: NDArray[np.float64]) -> bool:
+    def _slot_blocked(self, person: PersonState, robot: Pose, side: str, obstacles: NDArray[np.float64]) -> bool:
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
         ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
-        return bool(np.any(blocked(ppath, slots, obstacles, self.robot_radius + self.p.margin)))
+        # the robot has to get to the slot too: from behind a doorway the person has just
+        # walked through, the slot beyond it is free but out of reach
+        starts = np.vstack([ppath, [[robot.x, robot.y]]])
+        ends = np.vstack([slots, slots[:1]])
+        return bool(np.any(blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)))
 
     def _between(self, person: PersonState, blend: float) -> Pose:
         """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
@@ -181,8 +186,8 @@ class Formation:
             self.trail.append((person.x, person.y))
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
-        own = self._slot_blocked(person, self.side, obstacles)
-        other = self._slot_blocked(person, OTHER[self.side], obstacles)
+        own = self._slot_blocked(person, robot, self.side, obstacles)
+        other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)
         self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) if own else None
         self.own_free_since = None if own else (self.own_free_since if self.own_free_since is not None else t)
         self.other_free_since = None if other else (self.other_free_since if self.other_free_since is not None else t)

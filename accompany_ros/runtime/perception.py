@@ -18,7 +18,10 @@ One scan (:meth:`ScanPerception.on_scan`) goes through, in bounded time:
    it, each a disc of ``point_radius``, never as one huge disc.
 5. **Tracks**: every small cluster is associated (nearest within ``track_gate``) with a
    constant-velocity track (alpha-beta filter). A track faster than ``moving_speed``
-   with ``min_track_age`` of history is a mover: besides its current disc, avoidance
+   with ``min_track_age`` of history and MOVING_HITS fast updates in a row is a mover
+   (a short piece next to a long cluster, a wall end cut by an occlusion, and clusters of
+   fewer than MIN_TRACK_POINTS returns, a wall seen at a grazing angle, slide as the robot
+   moves: they are static points, never tracked): besides its current disc, avoidance
    gets the disc at its predicted position at the time of closest approach with the
    robot (when that is within ``predict_horizon`` and closer than contact + 0.5 m).
 
@@ -42,6 +45,12 @@ Array = NDArray[np.float64]
 TRACK_ALPHA, TRACK_BETA = 0.5, 0.3
 #: a predicted mover counts when it will come this close (beyond contact), m
 PREDICT_MARGIN = 0.5
+#: a small cluster this close to a long one is a piece of the same wall, m
+WALL_END = 0.3
+#: clusters of fewer returns are static points, never tracked
+MIN_TRACK_POINTS = 3
+#: a track is a mover after this many consecutive updates faster than moving_speed
+MOVING_HITS = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +79,7 @@ class Track:
     r: float
     t_first: float
     t_last: float
+    moving_hits: int = 0
 
 
 class ScanPerception:
@@ -121,7 +131,11 @@ class ScanPerception:
             for cx, cy in zip(np.split(xs, breaks), np.split(ys, breaks), strict=True):
                 mx, my = float(cx.mean()), float(cy.mean())
                 spread = float(np.hypot(cx - mx, cy - my).max())
-                if 2.0 * spread < p.disc_extent:
+                if len(cx) < MIN_TRACK_POINTS:
+                    # one or two returns: the far end of a wall seen at a grazing angle is a
+                    # string of these, sliding along it as the robot moves; static points
+                    points.append(np.column_stack([cx, cy, np.full(len(cx), p.point_radius)]))
+                elif 2.0 * spread < p.disc_extent:
                     # a laser sees the near half of a round thing: its centre lies beyond
                     # the centroid of the returns
                     ux, uy = mx - robot.x, my - robot.y
@@ -133,6 +147,15 @@ class ScanPerception:
                     idx = np.unique(np.searchsorted(s, np.arange(0.0, s[-1] + 1e-9, p.point_spacing)).clip(0, len(cx) - 1))
                     idx = np.union1d(idx, [len(cx) - 1])
                     points.append(np.column_stack([cx[idx], cy[idx], np.full(len(idx), p.point_radius)]))
+        if points and discs:
+            # a short piece next to a long cluster is the end of a wall cut by an occlusion
+            # (the person, a post): its apparent position slides as the robot moves, which
+            # a track would read as a velocity. It stays a static point set.
+            allp = np.vstack(points)
+            d = np.array([float(np.min(np.hypot(allp[:, 0] - x, allp[:, 1] - y)) - r) for x, y, r in discs])
+            wall_ends = d < WALL_END
+            points += [np.array([[x, y, r]]) for (x, y, r), e in zip(discs, wall_ends, strict=True) if e]
+            discs = [c for c, e in zip(discs, wall_ends, strict=True) if not e]
         self._track(stamp, discs)
         moving = {id(t) for t in self._movers(stamp)}
         still = [(t.x, t.y, t.r) for t in self.tracks if t.t_last == stamp and id(t) not in moving]
@@ -163,12 +186,13 @@ class ScanPerception:
             t.x, t.y = px + TRACK_ALPHA * ex, py + TRACK_ALPHA * ey
             t.vx, t.vy = t.vx + TRACK_BETA * ex / dt, t.vy + TRACK_BETA * ey / dt
             t.r, t.t_last = r, stamp
+            t.moving_hits = t.moving_hits + 1 if math.hypot(t.vx, t.vy) > p.moving_speed else 0
         self.tracks = live
 
     def _movers(self, now: float) -> list[Track]:
         p = self.p
         return [t for t in self.tracks if now - t.t_last <= p.max_age and t.t_last - t.t_first >= p.min_track_age
-                and math.hypot(t.vx, t.vy) > p.moving_speed]
+                and t.moving_hits >= MOVING_HITS]
 
     def obstacles(self, now: float, robot: Pose, v: float, robot_radius: float) -> Array:
         """Obstacle discs (x, y, r) in odom at ``now``: nothing once the last scan is older than max_age."""

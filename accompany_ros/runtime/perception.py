@@ -12,10 +12,10 @@ One scan (:meth:`ScanPerception.on_scan`) goes through, in bounded time:
    ``person_gate`` of the person estimate are the accompanied person and are dropped
    (their beacon says where they are; the robot must not avoid its companion).
 4. **Clusters**: consecutive returns closer than ``cluster_gap`` (or, far away, 2.5x the
-   beam spacing at that range) form one cluster. A cluster whose extent is below
-   ``disc_extent`` is a disc (centre = centroid, radius = farthest point + 5 cm); a
-   longer one (a wall, a row of people) is kept as points every ``point_spacing`` along
-   it, each a disc of ``point_radius``, never as one huge disc.
+   beam spacing at that range) form one cluster. A round cluster (an arc, not flat)
+   whose extent is below ``disc_extent`` is a disc fitted to the arc; a longer or flat
+   one (a wall, a row of people) is kept as points every ``point_spacing`` along it,
+   each a disc of ``point_radius``, never as one huge disc.
 5. **Tracks**: every small cluster is associated (nearest within ``track_gate``) with a
    constant-velocity track (alpha-beta filter). A track faster than ``moving_speed``
    with ``min_track_age`` of history and MOVING_HITS fast updates in a row is a mover
@@ -47,6 +47,9 @@ TRACK_ALPHA, TRACK_BETA = 0.5, 0.3
 PREDICT_MARGIN = 0.5
 #: a small cluster this close to a long one is a piece of the same wall, m
 WALL_END = 0.3
+#: a cluster longer than this (m) whose sagitta is under FLAT_SAGITTA of its chord (+2 cm) is flat
+FLAT_MIN_CHORD = 0.15
+FLAT_SAGITTA = 0.08
 #: clusters of fewer returns are static points, never tracked
 MIN_TRACK_POINTS = 3
 #: a track is a mover after this many consecutive updates faster than moving_speed
@@ -135,12 +138,8 @@ class ScanPerception:
                     # one or two returns: the far end of a wall seen at a grazing angle is a
                     # string of these, sliding along it as the robot moves; static points
                     points.append(np.column_stack([cx, cy, np.full(len(cx), p.point_radius)]))
-                elif 2.0 * spread < p.disc_extent:
-                    # a laser sees the near half of a round thing: its centre lies beyond
-                    # the centroid of the returns
-                    ux, uy = mx - robot.x, my - robot.y
-                    n = max(math.hypot(ux, uy), 1e-9)
-                    discs.append((mx + 0.5 * spread * ux / n, my + 0.5 * spread * uy / n, spread + 0.05))
+                elif 2.0 * spread < p.disc_extent and (disc := _round(cx, cy, robot)) is not None:
+                    discs.append(disc)
                 else:
                     seg = np.hypot(np.diff(cx), np.diff(cy))
                     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -204,6 +203,30 @@ class ScanPerception:
         m = np.array([(t.x + t.vx * (now - t.t_last), t.y + t.vy * (now - t.t_last), t.vx, t.vy, t.r) for t in movers])
         return np.vstack([self.static, m[:, [0, 1, 4]],
                           predicted_discs(m, robot, v, robot_radius, self.p.predict_horizon)])
+
+
+def _round(cx: Array, cy: Array, robot: Pose) -> tuple[float, float, float] | None:
+    """The disc (x, y, r) a short cluster is the near side of, or None when it is flat
+    (a piece of wall: a flat 0.7 m piece made a disc reaching 0.4 m into a corridor).
+    The arc's chord c and sagitta h give the radius (c^2/4 + h^2) / 2h; the centre lies
+    that far beyond the arc's apex, away from the robot."""
+    ex, ey = cx[-1] - cx[0], cy[-1] - cy[0]
+    c = math.hypot(ex, ey)
+    mx, my = float(cx.mean()), float(cy.mean())
+    spread = float(np.hypot(cx - mx, cy - my).max())
+    if c < 1e-6:
+        return mx, my, spread + 0.05
+    nx, ny = -ey / c, ex / c
+    if nx * (mx - robot.x) + ny * (my - robot.y) < 0.0:
+        nx, ny = -nx, -ny  # the normal points away from the robot
+    dev = (cx - cx[0]) * nx + (cy - cy[0]) * ny  # < 0: toward the robot
+    h = float(-dev.min())
+    if c > FLAT_MIN_CHORD and h < FLAT_SAGITTA * c + 0.02:
+        return None
+    k = int(np.argmin(dev))
+    r = (c * c / 4.0 + h * h) / (2.0 * h) if h > 0.01 else spread + 0.05
+    r = min(r, spread + 0.05)
+    return float(cx[k] + r * nx), float(cy[k] + r * ny), r
 
 
 def predicted_discs(movers: Array, robot: Pose, v: float, robot_radius: float, horizon: float) -> Array:

@@ -14,8 +14,9 @@ Two kinds of group, both stepped by the sim at its own rate:
 
   The others j are the other walkers, the accompanied person and the robot, so the walkers
   react to the pair. Each walker starts at a seeded random point of the region and walks
-  to the point mirrored through the region's centre, then back: the walkers cross each
-  other (and the pair) in the middle. Deterministic for a given seed.
+  through the point mirrored in the region's centre and on, out of the region: the
+  walkers cross each other (and the pair) in the middle, once. Deterministic for a
+  given seed.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from accompany_ros.sim.person import ETH_UCY_SECONDS_PER_FRAME
 Array = NDArray[np.float64]
 
 TAU = 0.5  # s, relaxation to the desired velocity
-A = 2.0  # m/s^2, walker-walker repulsion at contact
+A = 5.0  # m/s^2, repulsion at contact (above the 2.4 m/s^2 drive v0/TAU: people do not walk into others)
 B = 0.3  # m, its range
 LAMBDA = 0.35  # anisotropy: weight of someone behind you
 A_WALL = 5.0  # m/s^2
@@ -110,8 +111,8 @@ class SocialForceCrowd:
             raise PedestrianError("social_force needs n >= 1 and a region with xmin < xmax, ymin < ymax")
         centre = (lo + hi) / 2.0
         self.pos = rng.uniform(lo, hi, (n, 2))
-        self.goals = np.stack([2.0 * centre - self.pos, self.pos.copy()], axis=1)  # (n, 2 goals, 2)
-        self.leg = np.zeros(n, dtype=int)
+        self.goals = 2.0 * centre - self.pos
+        self.heading = self.goals - self.pos  # on past the goal in the same direction
         self.v0 = np.clip(rng.normal(SPEED_MEAN, SPEED_SD, n), 0.6, 1.8)
         self.vel = np.zeros((n, 2))
         self.t = 0.0
@@ -120,11 +121,12 @@ class SocialForceCrowd:
         if dt <= 0.0:
             return
         n = len(self.pos)
-        goal = self.goals[np.arange(n), self.leg]
-        to_goal = goal - self.pos
+        to_goal = self.goals - self.pos
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
         reached = dist < GOAL_REACHED
-        self.leg[reached] = 1 - self.leg[reached]
+        self.goals[reached] += self.heading[reached]
+        to_goal = self.goals - self.pos
+        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
         e = to_goal / np.maximum(dist, 1e-9)[:, None]
         acc = (self.v0[:, None] * e - self.vel) / TAU
         # everyone else: the other walkers, then the person and the robot

@@ -5,4 +5,4 @@ side: left
 seed: 3
 person: {model: straight, speed: 1.0, start: [0.0, 0.0, 0.0]}
 robot: {start: [0.0, 1.0, 0.0]}
-pedestrians: [{model: social_force, n: 6, seed: 3, region: [7.0, -4.0, 14.0, 5.0]}]
+pedestrians: [{model: social_force, n: 6, seed: 3, region: [6.0, -9.0, 14.0, 10.0]}]

@@ -6,7 +6,9 @@ Two kinds of group, both stepped by the sim at its own rate:
   linearly interpolated between the 2.5 Hz samples; a pedestrian exists only within
   their own track's time span (they enter and leave the scene).
 * :class:`SocialForceCrowd`: Helbing's social force model (Helbing and Molnar 1995, with
-  the exponential repulsion of Helbing, Farkas and Vicsek 2000), per unit mass::
+  the exponential repulsion of Helbing, Farkas and Vicsek 2000), per unit mass, plus a
+  sidestep (SIDESTEP: someone ahead also pushes the walker to their right, or two walkers
+  meeting head-on stall face to face)::
 
       a_i = (v0_i e_i - v_i) / TAU
             + sum_j A exp((r_i + r_j - d_ij) / B) n_ij (LAMBDA + (1 - LAMBDA)(1 + cos phi_ij) / 2)
@@ -38,6 +40,7 @@ TAU = 0.5  # s, relaxation to the desired velocity
 A = 5.0  # m/s^2, repulsion at contact (above the 2.4 m/s^2 drive v0/TAU: people do not walk into others)
 B = 0.3  # m, its range
 LAMBDA = 0.35  # anisotropy: weight of someone behind you
+SIDESTEP = 0.4  # share of the repulsion from someone ahead that turns the walker to their right
 A_WALL = 5.0  # m/s^2
 B_WALL = 0.1  # m
 SPEED_MEAN, SPEED_SD = 1.2, 0.15  # m/s, desired walking speed (Helbing: 1.34 +- 0.26)
@@ -111,8 +114,14 @@ class SocialForceCrowd:
             raise PedestrianError("social_force needs n >= 1 and a region with xmin < xmax, ymin < ymax")
         centre = (lo + hi) / 2.0
         self.pos = rng.uniform(lo, hi, (n, 2))
-        self.goals = 2.0 * centre - self.pos
-        self.heading = self.goals - self.pos  # on past the goal in the same direction
+        leg = 2.0 * (centre - self.pos)
+        length = np.hypot(leg[:, 0], leg[:, 1])
+        # a walker starting near the centre still crosses: at least half the region's span
+        span = 0.5 * float(np.min(hi - lo))
+        angle = np.where(length > 1e-6, np.arctan2(leg[:, 1], leg[:, 0]), rng.uniform(-np.pi, np.pi, n))
+        length = np.maximum(length, span)
+        self.heading = np.column_stack([np.cos(angle), np.sin(angle)]) * length[:, None]  # on past the goal
+        self.goals = self.pos + self.heading
         self.v0 = np.clip(rng.normal(SPEED_MEAN, SPEED_SD, n), 0.6, 1.8)
         self.vel = np.zeros((n, 2))
         self.t = 0.0
@@ -141,7 +150,10 @@ class SocialForceCrowd:
         cos_phi = -np.sum(nij * heading[:, None, :], axis=2)  # 1 when the other is straight ahead
         weight = LAMBDA + (1.0 - LAMBDA) * (1.0 + cos_phi) / 2.0
         mag = A * np.exp((BYSTANDER_RADIUS + rad[None, :] - d) / B) * weight
-        acc += np.sum(mag[:, :, None] * nij, axis=1)
+        # n_ij turned a little toward the walker's right: head-on, the pure model stalls
+        # face to face; people step aside (and keep right)
+        side = np.stack([nij[:, :, 1], -nij[:, :, 0]], axis=2) * (cos_phi > 0.0)[:, :, None]
+        acc += np.sum(mag[:, :, None] * (nij - SIDESTEP * side), axis=1)
         if len(walls):
             dw, cw = segments.closest_points(self.pos, walls)
             away = self.pos[:, None, :] - cw

@@ -20,7 +20,7 @@ from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.sim.pedestrians import SocialForceCrowd
 from accompany_ros.sim.places import Places
 from accompany_ros.sim.runner import run
-from accompany_ros.sim.scenario import Scenario, ScanSpec, ScenarioError
+from accompany_ros.sim.scenario import ScanSpec, Scenario, ScenarioError
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "pedestrians"
 STRAIGHT: dict[str, Any] = {"duration": 20.0, "side": "left", "person": {"model": "straight", "start": [0.0, 0.0, 0.0]},

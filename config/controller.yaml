@@ -61,7 +61,7 @@ controller:
       margin: 0.1  # m, free space the slot needs beyond the robot footprint
       lookahead: 3.5  # s, how far ahead the slot is checked on the predicted walk
       hold: 1.0  # s, the slot must be free this long before the robot comes back beside
-      side_after: 2.0  # s, own side blocked this long (other side free) -> change side
+      side_after: 3.0  # s, own slot blocked this long (other side free) -> change side
       tandem_distance: 1.0  # m, distance behind the person along their trail in tandem
       shift_time: 2.5  # s, time the target takes from beside to behind and back
     safety:  # the safety limiter after the control law (accompany_ros/safety.py)

@@ -20,7 +20,9 @@ person's predicted walk (constant speed and turn rate, :func:`accompany.predict`
 * **tandem -> beside** once the slot has been free over the whole lookahead for
   ``hold`` seconds (hysteresis: a corridor of posts does not make it switch every post);
 * **side change** (:func:`choose_side`): while in tandem because the robot's side has
-  been blocked for ``side_after`` seconds and the other side has been free for ``hold``,
+  been blocked where the slot is now (not just ahead: a post on the path blocks the
+  lookahead for seconds, the slot itself only while passing it) for ``side_after``
+  seconds and the other side has been free over the lookahead for ``hold``,
   the robot comes back beside on the other side. It goes there from behind the person,
   so it changes side round their back, never across their front.
 
@@ -110,14 +112,17 @@ class Formation:
         self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
         self.t_prev: float | None = None
 
-    def _slot_blocked(self, person: PersonState, robot: Pose, side: str, obstacles: NDArray[np.float64]) -> bool:
+    def _slot_blocked(self, person: PersonState, robot: Pose, side: str,
+                      obstacles: NDArray[np.float64]) -> tuple[bool, bool]:
+        """(blocked anywhere over the lookahead, blocked where the slot is now)."""
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
         ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
         # the robot has to get to the slot too: from behind a doorway the person has just
         # walked through, the slot beyond it is free but out of reach
         starts = np.vstack([ppath, [[robot.x, robot.y]]])
         ends = np.vstack([slots, slots[:1]])
-        return bool(np.any(blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)))
+        b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
+        return bool(np.any(b)), bool(b[0])
 
     def _between(self, person: PersonState, blend: float) -> Pose:
         """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
@@ -186,9 +191,12 @@ class Formation:
             self.trail.append((person.x, person.y))
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
-        own = self._slot_blocked(person, robot, self.side, obstacles)
-        other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)
-        self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) if own else None
+        own, own_now = self._slot_blocked(person, robot, self.side, obstacles)
+        other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)[0]
+        # "blocked for long" counts where the slot is now, not the lookahead: a post ahead
+        # blocks the lookahead for seconds before the pair reaches it
+        self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) \
+            if own_now else None
         self.own_free_since = None if own else (self.own_free_since if self.own_free_since is not None else t)
         self.other_free_since = None if other else (self.other_free_since if self.other_free_since is not None else t)
         if not self.tandem and own:

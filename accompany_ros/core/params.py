@@ -145,7 +145,7 @@ class FormationParams:
     margin: float = param(0.1, "free space the slot needs beyond the robot footprint", "m", 0.0, 2.0)
     lookahead: float = param(3.5, "how far ahead the slot is checked on the predicted walk", "s", 0.0, 10.0)
     hold: float = param(1.0, "the slot must be free this long before the robot comes back beside", "s", 0.0, 30.0)
-    side_after: float = param(2.0, "own side blocked this long (other side free) -> change side", "s", 0.0, 600.0)
+    side_after: float = param(3.0, "own slot blocked this long (other side free) -> change side", "s", 0.0, 600.0)
     tandem_distance: float = param(1.0, "distance behind the person along their trail in tandem", "m", 0.3, 5.0)
     shift_time: float = param(2.5, "time the target takes from beside to behind and back", "s", 0.0, 10.0)
 

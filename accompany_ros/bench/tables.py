@@ -178,17 +178,18 @@ def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerd
     return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius)
 
 
-def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress: bool) -> dict[str, Any]:
+def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress: bool,
+           methods: tuple[str, ...] = TABLE4_METHODS) -> dict[str, Any]:
     placements = random_placements(cfg, trials, seed)
     paper = snap_paper_placements(cfg)
     out: dict[str, Any] = {"trials": trials, "seed": seed, "rate_hz": cfg.rate_hz, "methods": {}, "paper_placements": []}
     jobs = []
-    for m in TABLE4_METHODS:
+    for m in methods:
         c = dataclasses.replace(cfg, method="admittance", avoidance=m)
         jobs += [(m, "random", (c, p, True)) for p in placements]
         jobs += [(m, "paper", (c, p, True)) for p in paper]
     verdicts = _pool_map(_trial, [j[2] for j in jobs], workers, progress, "table4")
-    for m in TABLE4_METHODS:
+    for m in methods:
         vs = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "random"]
         pv = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"]
         out["methods"][m] = {
@@ -201,7 +202,7 @@ def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress
         }
     for i, (orig, snapped) in enumerate(zip(PAPER_PLACEMENTS, paper, strict=False)):
         row: dict[str, Any] = {"paper": list(orig), "mapped": [round(snapped[0], 3), round(snapped[1], 3)]}
-        for m in TABLE4_METHODS:
+        for m in methods:
             v = [vv for (mm, kind, _), vv in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"][i]
             row[m] = "fail" if v.failed else "ok"
         out["paper_placements"].append(row)
@@ -232,7 +233,7 @@ def _fmt_table4(res: dict[str, Any]) -> str:
                      f"{r['paper_placements_p_fail']:9.0%} {med:>16} {r['returned_within_10s']:13d}")
     lines.append("paper's placements (mapped onto our figure-8):")
     for row in res["paper_placements"]:
-        verdicts = " ".join(f"{m}={row[m]}" for m in TABLE4_METHODS)
+        verdicts = " ".join(f"{m}={row[m]}" for m in res["methods"])
         lines.append(f"  ({row['paper'][0]:4.1f}, {row['paper'][1]:5.1f}) -> ({row['mapped'][0]:5.2f}, {row['mapped'][1]:6.2f})  {verdicts}")
     return "\n".join(lines)
 
@@ -261,7 +262,11 @@ def cmd_table4(args: argparse.Namespace) -> int:
     if args.trials < 1:
         raise UsageError("--trials must be at least 1")
     t0 = time.perf_counter()
-    res = table4(default_config(), args.trials, args.seed, _workers(args), progress=not args.json and sys.stderr.isatty() or args.progress)
+    methods = tuple(args.methods.split(",")) if args.methods else TABLE4_METHODS
+    if any(m not in TABLE4_METHODS for m in methods):
+        raise UsageError(f"--methods: each of {', '.join(TABLE4_METHODS)}")
+    res = table4(default_config(), args.trials, args.seed, _workers(args),
+                 progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods)
     res["elapsed_s"] = time.perf_counter() - t0
     print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
     return 0
@@ -298,6 +303,7 @@ def add_parsers(sub: Any) -> None:
     t4.add_argument("--seed", type=int, default=1)
     t4.add_argument("--json", action="store_true", help="print one JSON object")
     t4.add_argument("--progress", action="store_true", help="show a progress bar even when not on a terminal")
+    t4.add_argument("--methods", help=f"comma-separated subset of {','.join(TABLE4_METHODS)}")
     t4.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     t4.set_defaults(func=cmd_table4)
 

@@ -254,6 +254,7 @@ class ControllerNode(Node):
             for reason in REASONS:
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
         out["estimator_rejected"] = str(self.pipe.estimator.rejected)
+        out["rejected_scan"] = str(sum(n for k, n in rejects.items() if k.startswith("scan_")))
         st = self.pipe.safety.status
         out["safety_v_cap"] = f"{st.v_cap:.3f}"
         out["safety_limiting"] = st.limiting or "-"

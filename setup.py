@@ -13,6 +13,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios/suite", glob("config/scenarios/suite/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "pyyaml", "rosbags", "mcap", "matplotlib", "tqdm"],
     zip_safe=True,

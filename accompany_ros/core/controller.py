@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose, desired_pose, desired_velocity, predict
 from accompany_ros.core.admittance import AdmittanceFilter
-from accompany_ros.core.avoidance import clear_target
+from accompany_ros.core.avoidance import clear_target, condense_points
 from accompany_ros.core.avoidance.apf import apf_term
 from accompany_ros.core.avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvoider
 from accompany_ros.core.avoidance.vsm import vsm_term
@@ -94,7 +94,7 @@ class AccompanyController:
                                        desired_velocity(person, side, cfg.rho_d))
         xd, xd_vel = target.pose, target.velocity
         obstacles = self.formation.relevant(obstacles, robot, person)
-        dv, dw = self._avoidance(robot, obstacles, person)
+        dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)

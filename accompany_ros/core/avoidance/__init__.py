@@ -33,6 +33,30 @@ def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -
         yield d, phi, bx / n, by / n
 
 
+#: discs smaller than this are points of a wall (sampled or seen by a laser), m
+POINT_RADIUS = 0.05
+
+
+def condense_points(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
+    """Obstacles for the avoidance terms: every disc, but of the wall points only the
+    nearest one and the nearest one ahead on the robot's heading (within the robot's
+    width plus 0.3 m). Each term sums over obstacles, so a wall sampled every 0.2 m would
+    otherwise push as hard as dozens of posts, and harder the finer it is sampled."""
+    pts = obstacles[:, 2] < POINT_RADIUS
+    if not pts.any():
+        return obstacles
+    p = obstacles[pts]
+    dx, dy = p[:, 0] - robot.x, p[:, 1] - robot.y
+    d = np.hypot(dx, dy)
+    c, s = math.cos(robot.th), math.sin(robot.th)
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    ahead = (along > 0.0) & (np.abs(across) < robot_radius + p[:, 2] + 0.3)
+    keep = {int(np.argmin(d))}
+    if ahead.any():
+        keep.add(int(np.flatnonzero(ahead)[np.argmin(d[ahead])]))
+    return np.vstack([obstacles[~pts], p[sorted(keep)]])
+
+
 def clearance(robot_xy: NDArray[np.float64], obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
     """Edge-to-edge clearance of every robot position (N, 2) to the nearest obstacle."""
     if len(obstacles) == 0:

@@ -95,7 +95,9 @@ class AccompanyController:
         xd, xd_vel = target.pose, target.velocity
         obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
-        if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
+        # in tandem the target is on the person's own trail, where they could walk: moved
+        # out of a walker's disc it was pushed toward the walkers, not out of their way
+        if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0 and not target.tandem:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)

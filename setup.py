@@ -11,9 +11,12 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios/suite", glob("config/scenarios/suite/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios/data", glob("config/scenarios/data/*.txt")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy", "pyyaml", "rosbags", "mcap", "matplotlib", "tqdm"],
     zip_safe=True,
@@ -24,10 +27,10 @@ setup(
     entry_points={
         "console_scripts": [
             "accompany = accompany_ros.cli:main",
-            "controller = accompany_ros.nodes.controller_node:main",
-            "sim = accompany_ros.nodes.sim_node:main",
-            "record = accompany_ros.nodes.record_node:main",
-            "replay = accompany_ros.nodes.replay_node:main",
+            "controller = accompany_ros.nodes.entry:controller",
+            "sim = accompany_ros.nodes.entry:sim",
+            "record = accompany_ros.nodes.entry:record",
+            "replay = accompany_ros.nodes.entry:replay",
         ],
     },
 )

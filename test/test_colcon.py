@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from accompany_ros.bench.graph import pick_domain
+
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,11 +43,19 @@ def test_executables_installed(install: Path) -> None:
     assert (install / "accompany_ros" / "share" / "accompany_ros" / "config" / "controller.yaml").is_file()
 
 
+def test_launch_layout_and_track_installed(install: Path) -> None:
+    share = install / "accompany_ros" / "share" / "accompany_ros"
+    for rel in ("launch/robot.launch.py", "launch/sim.launch.py", "config/foxglove/accompany.json",
+                "config/sim_lockstep.yaml", "config/controller_sim_time.yaml", "config/record_sim_time.yaml",
+                "config/scenarios/data/zara01_track90.txt"):
+        assert (share / rel).is_file(), rel
+
+
 def test_installed_controller_refuses_bad_value(install: Path) -> None:
     pkg = install / "accompany_ros"
     site = next((pkg / "lib").glob("python3*/site-packages"))
     env = {**os.environ, "PYTHONPATH": str(site), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-           "ROS_DOMAIN_ID": str(1 + os.getpid() % 200)}
+           "ROS_DOMAIN_ID": str(pick_domain(0))}
     params = pkg / "share" / "accompany_ros" / "config" / "controller.yaml"
     r = subprocess.run([sys.executable, str(pkg / "lib" / "accompany_ros" / "controller"), "--ros-args",
                         "--params-file", str(params), "-p", "rho_d:=99.0"],

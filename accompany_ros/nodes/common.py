@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import _thread
 import signal
 import sys
+import threading
 import types
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -17,6 +19,7 @@ from rclpy.exceptions import (
 )
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -46,8 +49,9 @@ def descriptor(spec: Spec, read_only: bool = False) -> ParameterDescriptor:
     return d
 
 
-def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool = False) -> list[str]:
+def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool | tuple[str, ...] = False) -> list[str]:
     """Declare one ROS parameter per leaf of a parameter dataclass; return the names.
+    ``read_only`` is True for all of them or the name prefixes that are (``("limits.",)``).
 
     rclpy enforces ``floating_point_range`` at declaration, so an out-of-range value from
     a params file fails here; the error is turned into one line by :func:`run`.
@@ -56,8 +60,11 @@ def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool 
     for spec in specs(cls):
         name = prefix + spec.name
         default = float(spec.default) if spec.type is float else spec.default
+        if spec.type is float:
+            _int_to_float(node, name)
         try:
-            node.declare_parameter(name, default, descriptor(spec, read_only))
+            ro = read_only if isinstance(read_only, bool) else name.startswith(read_only)
+            node.declare_parameter(name, default, descriptor(spec, ro))
         except InvalidParameterValueException as err:
             value = _override(node, name)
             raise StartError(f"parameter {name}: {value} {spec.unit} is outside [{spec.lo}, {spec.hi}]") from err
@@ -65,6 +72,44 @@ def declare_specs(node: Node, cls: type[Any], prefix: str = "", read_only: bool 
             raise StartError(f"parameter {name}: expected {spec.type.__name__}, got {_override(node, name)!r}") from err
         names.append(name)
     return names
+
+
+def _int_to_float(node: Node, name: str) -> None:
+    """Take ``-p rate_hz:=100`` (an integer to rcl's YAML) for the float parameter it means."""
+    p = node._parameter_overrides.get(name)  # noqa: SLF001 - rclpy has no public hook before declaration
+    if p is not None and p.type_ == Parameter.Type.INTEGER:
+        node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(p.value))  # noqa: SLF001
+
+
+#: parameters rclpy itself may declare on a node
+_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def refuse_unknown_parameters(node: Node) -> None:
+    """A parameter given in a params file or with ``-p`` that the node never declared is
+    a typo (``rho`` for ``rho_d``): one line and exit 2, rather than silently ignored.
+    Called once the node is fully built, so every declaration has happened."""
+    given = node._parameter_overrides  # noqa: SLF001 - the only record of what was given
+    unknown = sorted(n for n in given if not node.has_parameter(n) and n not in _RCLPY_PARAMETERS
+                     and not n.startswith("qos_overrides."))
+    if unknown:
+        raise StartError(f"unknown parameter(s) for {node.get_name()}: {', '.join(unknown)} "
+                         f"(ros2 param list shows the known ones)")
+
+
+def other_type_on_topic(node: Node, topic: str, ours: str) -> list[str]:
+    """One line per node that publishes or subscribes ``topic`` with a type other than
+    ``ours`` (e.g. a base taking Twist where we send TwistStamped: DDS never matches them,
+    so the base would silently get nothing)."""
+    lines = []
+    for kind, infos in (("subscribes", node.get_subscriptions_info_by_topic(topic)),
+                        ("publishes", node.get_publishers_info_by_topic(topic))):
+        for info in infos:
+            if info.topic_type != ours:
+                who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                lines.append(f"{who} {kind} {topic} as {info.topic_type}, this node uses {ours}: "
+                             f"they never connect (set cmd_vel_stamped or remap)")
+    return lines
 
 
 def _override(node: Node, name: str) -> Any:
@@ -82,6 +127,8 @@ def values(node: Node, names: Iterable[str], prefix: str = "") -> dict[str, Any]
 
 def declare(node: Node, name: str, default: Any, desc: str, read_only: bool = True) -> Any:
     """Declare a structural parameter (topic, frame, file) and return its value."""
+    if isinstance(default, float):
+        _int_to_float(node, name)
     try:
         return node.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=read_only)).value
     except (InvalidParameterTypeException, ParameterUninitializedException) as err:
@@ -98,8 +145,36 @@ def sec_to_stamp(t: float, msg_stamp: Any) -> Any:
     return msg_stamp
 
 
-def _raise_interrupt(signum: int, frame: types.FrameType | None) -> None:
-    raise KeyboardInterrupt
+#: signals that end a node cleanly
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _stop_on_signal(stopping: threading.Event) -> None:
+    """SIGINT/SIGTERM become one KeyboardInterrupt in the main thread, between two Python
+    bytecodes, never inside a C call of rcl or the DDS layer.
+
+    Delivered the usual way a signal interrupts whatever call the thread it lands in is
+    making (``take_message`` then raised RuntimeError: a traceback in about 1 of 90
+    stops). So the main thread blocks both before rclpy.init (the DDS threads it starts
+    inherit the mask) and a watcher thread takes them with sigwait. Threads that existed
+    before (a BLAS pool started at import) still take them with Python's handler, which
+    also runs in the main thread. Only the first signal counts: a second one during the
+    shutdown would cut the final zero command short."""
+
+    def on_signal(signum: int, frame: types.FrameType | None) -> None:
+        if not stopping.is_set():
+            stopping.set()
+            raise KeyboardInterrupt
+
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, on_signal)
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+
+    def watch() -> None:
+        signal.sigwait(STOP_SIGNALS)
+        _thread.interrupt_main(signal.SIGINT)  # runs on_signal in the main thread
+
+    threading.Thread(target=watch, name="stop-signals", daemon=True).start()
 
 
 def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleThreadedExecutor], None] | None = None,
@@ -107,15 +182,18 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
     """The Jazzy main pattern with one-line errors.
 
     rclpy's own signal handlers shut the context down before we could publish a final
-    zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead and ``on_exit``
-    runs while the node can still publish.
+    zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead (see
+    :func:`_stop_on_signal`) and ``on_exit`` runs while the node can still publish. An
+    error raised while stopping is part of the stop, not a bug to report.
     """
+    stopping = threading.Event()
+    _stop_on_signal(stopping)
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
     node: Node | None = None
     code = 0
     try:
         node = make_node()
+        refuse_unknown_parameters(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if loop is not None:
@@ -128,28 +206,36 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if not stopping.is_set():
+            raise
     finally:
-        if node is not None:
-            if on_exit is not None:
-                try:
-                    on_exit(node)
-                except Exception as err:  # noqa: BLE001 - shutdown must go on
-                    print(f"{prog}: on shutdown: {err}", file=sys.stderr)
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _shutdown(prog, node, on_exit)
     return code
 
 
-def message_class(msgtype: str) -> Any:
-    """``pkg/msg/Name`` -> the rclpy message class (rosidl_runtime_py is not in the wheels)."""
-    import importlib
+def _shutdown(prog: str, node: Node | None, on_exit: Callable[[Node], None] | None) -> None:
+    """Final zero command, node and context down; a stop signal that lands in here (it
+    arrives once) only skips the step it interrupted."""
+    steps: list[Callable[[], Any]] = []
+    if node is not None:
+        if on_exit is not None:
+            steps.append(lambda: on_exit(node))
+        steps.append(node.destroy_node)
+    steps.append(rclpy.try_shutdown)
+    for step in steps:
+        try:
+            step()
+        except KeyboardInterrupt:
+            pass
+        except Exception as err:  # noqa: BLE001 - shutdown must go on
+            print(f"{prog}: on shutdown: {err}", file=sys.stderr)
 
-    parts = msgtype.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3:
-        raise StartError(f"not a message type: {msgtype!r}")
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError) as err:
-        raise StartError(f"message type {msgtype!r} is not installed") from err
+
+def message_class(msgtype: str) -> Any:
+    """``pkg/msg/Name`` -> the rclpy message class, only for installed ROS interface packages
+    (see :mod:`accompany_ros.nodes.interfaces`: a name from a bag or a peer never chooses the
+    module that is imported)."""
+    from accompany_ros.nodes import interfaces
+
+    return interfaces.message_class(msgtype)

@@ -5,14 +5,37 @@ odom/world frame, told apart by ``header.frame_id``), odometry and obstacles (Po
 of centres, optionally a LaserScan); runs the core controller on a timer at ``rate_hz``
 from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
 
+Topic names are relative (``human/pose``, ``odom``, ``obstacles``, ``cmd_vel``), so
+``--ros-args -r __ns:=/robot1`` puts a whole robot under a namespace; ``/diagnostics``
+stays absolute, as the ROS convention wants one aggregated stream (the status names the
+node's fully qualified name). ``safety.*`` and ``limits.*`` are read-only after start.
+
+A wall-time watchdog runs beside the control timer: with ``use_sim_time`` a /clock that
+stops also stops the timer, so after ``clock_timeout`` of wall time without a step the
+node publishes one zero command and an error in the diagnostics.
+
 The node only converts messages and reads the clock; everything from the input gates to
 the safety limiter is one :class:`~accompany_ros.runtime.pipeline.Pipeline`, the same
 object the fault sweep and ``accompany run --sensing`` drive.
+
+On the robot: ``cmd_vel`` is TwistStamped (Jazzy's diff_drive_controller) unless
+``cmd_vel_stamped`` is false, and a node on the topic with the other type is named in one
+line. ``enabled`` (parameter, or the ``~/enable`` SetBool service) hands the base to
+teleop: disabled, and idle without a person after the final zero, nothing is published
+(``publish_idle`` keeps the zeros for a lockstep sim). Frames without tf2: ``frames.*``
+place the AmfiTrack receiver on the base and odom in the VICON world; with
+``robot_pose_topic`` a motion-capture PoseStamped gives the robot pose and odometry only
+the velocity. Where tf2_ros is importable (an apt Jazzy install; it is not on PyPI) and
+``use_tf2`` is on, the transforms ``base_frame -> receiver_frame`` and ``world_frame ->
+odom_frame`` found in the tf tree replace the ``frames.*`` values (checked once a second).
+A person or odometry stamp seconds away from this node's clock is one warning that names
+use_sim_time.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import time
 from typing import Any
@@ -23,73 +46,131 @@ from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
+from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.controller import NO_OBSTACLES
-from accompany_ros.core.geometry import quaternion_from_yaw, to_world, yaw_from_quaternion
+from accompany_ros.core.geometry import quaternion_from_yaw, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
-from accompany_ros.nodes.common import RELIABLE_QOS, declare, declare_specs, run, sec_to_stamp, stamp_to_sec, values
+from accompany_ros.nodes.cdr import CdrError, pose_array_xy
+from accompany_ros.nodes.common import (
+    RELIABLE_QOS,
+    declare,
+    declare_specs,
+    other_type_on_topic,
+    refuse_unknown_parameters,
+    run,
+    sec_to_stamp,
+    stamp_to_sec,
+    values,
+)
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
-from accompany_ros.runtime.supervisor import REASONS, State, SupervisorParams
+from accompany_ros.runtime.supervisor import REASONS, RUNNING, ClockWatchdog, SupervisorParams, yaw_of
 
 FRAME_MODES = ("auto", "robot", "world")
 #: markers are for people watching: 10 Hz is plenty (Hz)
 MARKER_HZ = 10.0
 DIAG_HZ = 1.0
 WARN_THROTTLE = 2.0  # s
+#: input stamps further than this from the node's clock mean mixed clocks (wall vs sim) (s)
+CLOCK_MISMATCH = 5.0
+#: how often the cmd_vel topic is checked for a node using the other message type (s)
+TYPE_CHECK_PERIOD = 2.0
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+#: obstacles drawn as markers, nearest first (each is a 49-point line strip)
+MARKER_OBSTACLES = 16
+#: centres decoded from one PoseArray at most (the pipeline keeps max_obstacles of them)
+MAX_CENTRES = 200_000
+#: parameters a peer may not change once the node runs (prefixes)
+READ_ONLY = ("limits.", "safety.")
 
 
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller")
-        self.cfg_names = declare_specs(self, ControllerConfig)
+        self.cfg_names = declare_specs(self, ControllerConfig, read_only=READ_ONLY)
         self.sup_names = declare_specs(self, SupervisorParams)
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
-        self.safety_names = declare_specs(self, SafetyParams, "safety.")
-        self.scan_names = declare_specs(self, PerceptionParams, "scan.")
-        person_topic = declare(self, "person_topic", "/human/pose", "person pose topic (PoseStamped)")
-        odom_topic = declare(self, "odom_topic", "/odom", "odometry topic (Odometry)")
-        obstacles_topic = declare(self, "obstacles_topic", "/obstacles", "obstacle centres (PoseArray)")
+        self.safety_names = declare_specs(self, SafetyParams, "safety.", read_only=True)
+        self.frame_names = declare_specs(self, FrameParams, "frames.", read_only=True)
+        self.scan_names = declare_specs(self, PerceptionParams, "scan.", read_only=True)
+        person_topic = declare(self, "person_topic", "human/pose", "person pose topic (PoseStamped)")
+        odom_topic = declare(self, "odom_topic", "odom", "odometry topic (Odometry)")
+        obstacles_topic = declare(self, "obstacles_topic", "obstacles", "obstacle centres (PoseArray)")
         scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source, e.g. scan ('' = off)")
-        cmd_topic = declare(self, "cmd_vel_topic", "/cmd_vel", "velocity command topic")
-        self.stamped = bool(declare(self, "cmd_vel_stamped", False, "publish TwistStamped instead of Twist"))
+        robot_pose_topic = declare(self, "robot_pose_topic", "",
+                                   "optional motion-capture robot pose (PoseStamped, world frame) replacing the "
+                                   "odometry pose ('' = off)")
+        cmd_topic = declare(self, "cmd_vel_topic", "cmd_vel", "velocity command topic")
+        self.stamped = bool(declare(self, "cmd_vel_stamped", True, "publish TwistStamped (false: Twist)"))
+        enabled = bool(declare(self, "enabled", True, "publish commands (false: silent, teleop drives; also ~/enable)",
+                               read_only=False))
+        publish_idle = bool(declare(self, "publish_idle", False,
+                                    "keep publishing zeros while idle (a lockstep sim advances on each command)"))
         self.base_frame = str(declare(self, "base_frame", "base_link", "robot base frame (AmfiTrack poses)"))
         self.odom_frame = str(declare(self, "odom_frame", "odom", "odometry frame"))
-        self.world_frame = str(declare(self, "world_frame", "world", "motion-capture frame, taken as the odom frame"))
+        self.world_frame = str(declare(self, "world_frame", "world", "motion-capture (VICON) frame, placed in odom with frames.odom_*"))
+        self.receiver_frame = str(declare(self, "receiver_frame", "amfitrack_receiver",
+                                          "AmfiTrack receiver frame (poses in it or in base_frame are AmfiTrack)"))
+        use_tf2 = bool(declare(self, "use_tf2", True, "read the receiver mounting and world->odom from tf2 where "
+                               "tf2_ros is importable (else frames.*)"))
         self.frame_mode = str(declare(self, "person_frame_mode", "auto",
                                       "which person frames to accept: auto (robot or world), robot, world"))
         if self.frame_mode not in FRAME_MODES:
             raise ParameterError(f"person_frame_mode: {self.frame_mode!r} is not one of {', '.join(FRAME_MODES)}")
 
         self.cfg, sup_p, est_p, safety_p = self._candidate([])
-        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p, build(PerceptionParams, values(self, self.scan_names, "scan.")))
+        frames = build(FrameParams, values(self, self.frame_names, "frames."))
+        self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p, frames, external_pose=bool(robot_pose_topic),
+                             publish_idle=publish_idle,
+                             perception=build(PerceptionParams, values(self, self.scan_names, "scan.")))
+        self.pipe.set_enabled(enabled)
+        self._clock_warned = False
+        self._type_warned: set[str] = set()
         self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
         self.centres: NDArray[np.float64] = NO_OBSTACLES
         self.ticks = 0
         self.tick_times: collections.deque[float] = collections.deque(maxlen=200)
         self.step_ms: collections.deque[float] = collections.deque(maxlen=2000)
 
+        self.cmd_topic = str(cmd_topic)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, cmd_topic, RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(PoseStamped, person_topic, self._on_person, qos_profile_sensor_data)
         self.create_subscription(Odometry, odom_topic, self._on_odom, RELIABLE_QOS)
-        self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data)
+        # raw: decoded with numpy in bounded time (nodes/cdr.py), not one object per pose
+        self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data, raw=True)
         if scan_topic:
             self.create_subscription(LaserScan, scan_topic, self._on_scan, qos_profile_sensor_data)
+        if robot_pose_topic:
+            self.create_subscription(PoseStamped, robot_pose_topic, self._on_robot_pose, qos_profile_sensor_data)
+        self.create_service(SetBool, "~/enable", self._on_enable)
+        self.tf_buffer: Any = None
+        if use_tf2:
+            self._start_tf2()
+        # graph checks run on the steady clock: with use_sim_time and no /clock yet they still run
+        self.create_timer(TYPE_CHECK_PERIOD, self._check_cmd_vel_types, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # registered after the declarations: rclpy runs on-set callbacks while declaring
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.timer = self.create_timer(1.0 / self.cfg.rate_hz, self._tick)
+        refuse_unknown_parameters(self)  # before 'ready': a typo is the only line
+        self.watchdog = ClockWatchdog(sup_p.clock_timeout)
+        self.create_timer(min(sup_p.clock_timeout / 4.0, 0.1), self._watch,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"controller ready: {self.cfg.method}/{self.cfg.avoidance}, side {self.cfg.side}, "
             f"rho_d {self.cfg.rho_d} m, {self.cfg.rate_hz} Hz, person on {person_topic}")
@@ -110,45 +191,133 @@ class ControllerNode(Node):
             self.get_logger().warning(f"{what} refused: {reason} ({self.pipe.rejects[key]} so far)")
 
     # --- inputs ---------------------------------------------------------------------
+    def _check_clock(self, what: str, stamp: float) -> None:
+        """One warning when input stamps and this node's clock are seconds apart."""
+        if self._clock_warned:
+            return
+        off = stamp - self.now()
+        if abs(off) > CLOCK_MISMATCH:
+            self._clock_warned = True
+            sim = bool(self.get_parameter("use_sim_time").value)
+            self.get_logger().warning(
+                f"{what} stamps are {abs(off):.0f} s {'ahead of' if off > 0 else 'behind'} this node's "
+                f"{'sim' if sim else 'wall'} clock: give every node the same use_sim_time (true only with a sim "
+                f"that publishes /clock: config/sim_lockstep.yaml with config/controller_sim_time.yaml)")
+
+    def _check_cmd_vel_types(self) -> None:
+        for line in other_type_on_topic(self, self.cmd_topic, TWIST_STAMPED if self.stamped else TWIST):
+            if line not in self._type_warned:
+                self._type_warned.add(line)
+                self.get_logger().warning(line)
+
+    def _start_tf2(self) -> None:
+        try:
+            import tf2_ros
+        except ImportError:
+            return  # PyPI wheels: the frames.* parameters stand
+        self.tf_buffer = tf2_ros.Buffer()
+        self._tf_listener = tf2_ros.TransformListener(self.tf_buffer, self)
+        self._tf_error = tf2_ros.TransformException
+        self.create_timer(1.0, self._frames_from_tf2, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _frames_from_tf2(self) -> None:
+        from rclpy.time import Time
+
+        found: dict[str, float] = {}
+        for parent, child, prefix in ((self.base_frame, self.receiver_frame, "receiver_"),
+                                      (self.world_frame, self.odom_frame, "odom_")):
+            try:  # lookup_transform(target, source): the source frame's pose in the target
+                tf = self.tf_buffer.lookup_transform(parent, child, Time())
+            except self._tf_error:
+                continue
+            t, q = tf.transform.translation, tf.transform.rotation
+            found.update({prefix + "x": t.x, prefix + "y": t.y, prefix + "yaw": yaw_from_quaternion(q.x, q.y, q.z, q.w)})
+        new = dataclasses.replace(self.pipe.frames.p, **found)
+        if new != self.pipe.frames.p:
+            self.pipe.frames = Frames(new)
+            self.get_logger().info(f"frames from tf2: {new}")
+
+    def _on_enable(self, req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
+        result = self.set_parameters([Parameter("enabled", value=bool(req.data))])[0]
+        resp.success = result.successful
+        resp.message = ("enabled" if req.data else "disabled") if result.successful else result.reason
+        return resp
+
+    def _on_robot_pose(self, msg: PoseStamped) -> None:
+        t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("robot pose", t)
+        if msg.header.frame_id not in (self.world_frame, self.odom_frame):
+            self._reject("frame", "robot_pose")
+            return
+        p, q = msg.pose.position, msg.pose.orientation
+        yaw = yaw_of(q.x, q.y, q.z, q.w)
+        if yaw is None:
+            self._reject("quaternion", "robot_pose")
+            return
+        pose = Pose(p.x, p.y, yaw)
+        in_world = msg.header.frame_id == self.world_frame and self.world_frame != self.odom_frame
+        reason = self.pipe.on_robot_pose(t, pose, self.now(), in_world)
+        if reason is not None:
+            self._reject(reason, "robot_pose", counted=True)
+
     def _on_person(self, msg: PoseStamped) -> None:
         t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("person pose", t)
         frame = msg.header.frame_id
-        in_robot = frame == self.base_frame and self.frame_mode in ("auto", "robot")
+        in_robot = frame in (self.base_frame, self.receiver_frame) and self.frame_mode in ("auto", "robot")
         in_world = frame in (self.odom_frame, self.world_frame) and self.frame_mode in ("auto", "world")
         if not (in_robot or in_world):
             self._reject("frame", "person")
             return
         p = msg.pose.position
-        reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now())
+        seeds = sum(self.pipe.reseeds.values())
+        in_world_frame = in_world and frame == self.world_frame and frame != self.odom_frame
+        reason = self.pipe.on_person(t, p.x, p.y, in_robot, self.now(), in_world_frame)
         if reason is not None:
             self._reject(reason, "person", counted=True)
+        self._note_reseed(seeds)
 
     def _on_odom(self, msg: Odometry) -> None:
         t = stamp_to_sec(msg.header.stamp)
+        self._check_clock("odometry", t)
         if msg.header.frame_id not in (self.odom_frame, self.world_frame):
             self._reject("frame", "odom")
             return
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        if not all(math.isfinite(c) for c in (q.x, q.y, q.z, q.w)):
-            self._reject("non_finite", "odom")
+        yaw = yaw_of(q.x, q.y, q.z, q.w)
+        if yaw is None:
+            self._reject("quaternion", "odom")
             return
-        pose = Pose(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        pose = Pose(p.x, p.y, yaw)
+        seeds = sum(self.pipe.reseeds.values())
         reason = self.pipe.on_odom(t, pose, msg.twist.twist.linear.x, msg.twist.twist.angular.z, self.now())
         if reason is not None:
             self._reject(reason, "odom", counted=True)
+        self._note_reseed(seeds)
 
-    def _on_obstacles(self, msg: PoseArray) -> None:
-        frame = msg.header.frame_id
-        pts = [(p.position.x, p.position.y) for p in msg.poses]
-        if frame == self.base_frame:
-            robot = self.pipe.robot_at(stamp_to_sec(msg.header.stamp)) or self.pipe.robot
+    def _note_reseed(self, before: int) -> None:
+        if sum(self.pipe.reseeds.values()) != before:
+            self.get_logger().warning("input re-seeded: " + ", ".join(f"{k} {n}" for k, n in self.pipe.reseeds.items()))
+
+    def _on_obstacles(self, raw: bytes) -> None:
+        try:
+            msg = pose_array_xy(raw, MAX_CENTRES)
+        except CdrError:
+            self._reject("malformed", "obstacles")
+            return
+        xy = msg.xy
+        if msg.frame_id == self.base_frame:
+            robot = self.pipe.robot_at(msg.stamp) or self.pipe.robot
             if robot is None:
                 return
-            pts = [(robot.x + to_world(x, y, robot.th)[0], robot.y + to_world(x, y, robot.th)[1]) for x, y in pts]
-        elif frame not in (self.odom_frame, self.world_frame):
+            c, s = math.cos(robot.th), math.sin(robot.th)
+            xy = np.column_stack([robot.x + c * xy[:, 0] - s * xy[:, 1], robot.y + s * xy[:, 0] + c * xy[:, 1]])
+        elif msg.frame_id not in (self.odom_frame, self.world_frame):
             self._reject("frame", "obstacles")
             return
-        self.centres = np.array([(x, y, self.cfg.obstacle_radius) for x, y in pts]).reshape(-1, 3)
+        centres = np.empty((len(xy), 3))
+        centres[:, :2], centres[:, 2] = xy, self.cfg.obstacle_radius
+        self.centres = centres
         self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:
@@ -165,6 +334,8 @@ class ControllerNode(Node):
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:
         now = self.now()
+        if self.watchdog.tick(time.monotonic()):
+            self.get_logger().info("control steps resumed")
         self.ticks += 1
         self.tick_times.append(now)
         t0 = time.perf_counter()
@@ -173,7 +344,8 @@ class ControllerNode(Node):
             self.step_ms.append((time.perf_counter() - t0) * 1e3)
         if cmd.state_changed:
             self.get_logger().info(f"state: {cmd.state.value}")
-        self._publish_cmd(cmd.v, cmd.w, now)
+        if cmd.publish:
+            self._publish_cmd(cmd.v, cmd.w, now)
         self._periodic(now)
 
     def _publish_cmd(self, v: float, w: float, now: float) -> None:
@@ -198,16 +370,31 @@ class ControllerNode(Node):
     def publish_zero(self) -> None:
         self._publish_cmd(0.0, 0.0, self.now())
 
+    def _watch(self) -> None:
+        """Wall-time check that control steps still run (see the module docstring)."""
+        if not self.watchdog.check(time.monotonic()):
+            return
+        self.publish_zero()
+        self.pipe.zero_published()
+        self.get_logger().error(f"no control step for {self.watchdog.timeout:.2f} s of wall time "
+                                "(clock stopped?): zero command sent")
+        self._publish_diagnostics(self.now())
+
     # --- markers and diagnostics ---------------------------------------------------
     def _publish_markers(self, now: float) -> None:
         person = self.pipe.person(now)
         if person is None:
             return
         arr = MarkerArray()
+        last = self.pipe.last_out
         for i, (radius, rgba) in enumerate([(COMFORT_BAND[0], (1.0, 0.5, 0.0, 0.8)), (COMFORT_BAND[1], (1.0, 0.5, 0.0, 0.8)),
                                             (self.cfg.rho_d, (0.2, 0.6, 1.0, 0.8))]):
             arr.markers.append(self._circle("comfort_band" if i < 2 else "force_zone", i, person.x, person.y, radius, rgba, now))
-        for i, obs in enumerate(self.pipe.obstacles):
+        obstacles = self.pipe.obstacles
+        if len(obstacles) > MARKER_OBSTACLES and last is not None:
+            near = np.argsort(np.hypot(obstacles[:, 0] - last.desired.x, obstacles[:, 1] - last.desired.y))
+            obstacles = obstacles[near[:MARKER_OBSTACLES]]
+        for i, obs in enumerate(obstacles[:MARKER_OBSTACLES]):
             reach = float(obs[2]) + self.cfg.robot_radius + self.cfg.bd.d_s
             arr.markers.append(self._circle("obstacle_influence", i, float(obs[0]), float(obs[1]), reach, (1.0, 0.0, 0.0, 0.6), now))
         last = self.pipe.last_out
@@ -250,10 +437,17 @@ class ControllerNode(Node):
             out["step_ms_p50"] = f"{float(np.percentile(self.step_ms, 50)):.3f}"
             out["step_ms_p99"] = f"{float(np.percentile(self.step_ms, 99)):.3f}"
         rejects = self.pipe.rejects
-        for what in ("person", "odom", "obstacles"):
-            for reason in REASONS:
+        out["enabled"] = str(self.pipe.enabled).lower()
+        for what in ("person", "odom", "robot_pose", "obstacles"):
+            for reason in (*REASONS, "malformed"):
                 out[f"rejected_{what}_{reason}"] = str(rejects[f"{what}_{reason}"])
+        out["rejected_controller_non_finite"] = str(rejects["controller_non_finite"])
+        for key in ("odom_gap", "odom_consistent", "odom_clock_back", "person_clock_back", "person_track",
+                    "clock_back"):
+            out[f"reseeded_{key}"] = str(self.pipe.reseeds[key])
         out["estimator_rejected"] = str(self.pipe.estimator.rejected)
+        out["obstacles_kept"] = str(len(self.pipe.obstacles))
+        out["clock_stalls"] = str(self.watchdog.stalls)
         out["rejected_scan"] = str(sum(n for k, n in rejects.items() if k.startswith("scan_")))
         st = self.pipe.safety.status
         out["safety_v_cap"] = f"{st.v_cap:.3f}"
@@ -267,8 +461,11 @@ class ControllerNode(Node):
         st = DiagnosticStatus()
         st.name, st.hardware_id = "accompany_ros/controller", self.get_name()
         state = self.pipe.sup.state
-        st.level = DiagnosticStatus.OK if state in (State.ACCOMPANYING, State.AVOIDING) else DiagnosticStatus.WARN
+        st.level = DiagnosticStatus.OK if state in RUNNING else DiagnosticStatus.WARN
         st.message = state.value
+        if self.watchdog.stalled:
+            st.level = DiagnosticStatus.ERROR
+            st.message = f"clock stopped: no control step for over {self.watchdog.timeout:.2f} s"
         st.values = [KeyValue(key=k, value=v) for k, v in [("state", state.value), *self.diagnostics(now).items()]]
         arr = DiagnosticArray()
         sec_to_stamp(now, arr.header.stamp)
@@ -297,10 +494,18 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply(self, params: list[Parameter]) -> None:
+        for p in params:
+            if p.name == "enabled":
+                self.pipe.set_enabled(bool(p.value))
+                self.get_logger().info("enabled" if p.value else "disabled: publishing nothing")
+        params = [p for p in params if p.name != "enabled"]
+        if not params:
+            return
         cfg, sup_p, est_p, safety_p = self._candidate([])
         rate_changed = cfg.rate_hz != self.cfg.rate_hz
         self.cfg = cfg
         self.pipe.reconfigure(cfg, sup_p, est_p, safety_p)
+        self.watchdog.timeout = sup_p.clock_timeout
         if rate_changed:
             self.timer.cancel()
             self.destroy_timer(self.timer)
@@ -309,7 +514,7 @@ class ControllerNode(Node):
 
 
 def _on_exit(node: Node) -> None:
-    if isinstance(node, ControllerNode):
+    if isinstance(node, ControllerNode) and not node.pipe.silent:  # silent: teleop may have the base
         node.publish_zero()
 
 

@@ -11,9 +11,22 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
    creates motion (reversing away is the controller's business), and objects behind
    the direction of motion do not limit it.
-2. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
+2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
+   again (the person re-acquired after ``person_lost``, odometry back, the node
+   re-enabled) the velocity box grows linearly over ``resume_ramp`` seconds, from the
+   speed of the last published command (0 after a full stop: it starts from rest) to the
+   full ``limits``; with the default 2 s, no command of the first second exceeds half
+   of ``v_max`` or ``w_max`` (the acceleration limits alone let a re-acquired person,
+   metres away by then, pull the command to the limits within a second).
+3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
    the last published command, so no command spike leaves the node even if the
-   controller was reset or produced NaN.
+   controller was reset or produced NaN. On the stop path (``braking``) the deceleration
+   allowed toward zero is at least ``emergency_decel``/``emergency_dw``, so a small
+   ``limits.a_max`` can slow an ordinary command but never a stop.
+
+All of ``safety.*`` (and ``limits.*``) are read-only once the node runs: they are set at
+start from the params file, and a peer on the network cannot switch them off or loosen
+them (``set_parameters`` is refused as read-only).
 
 Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
 obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
@@ -46,6 +59,12 @@ class SafetyParams:
     decel: float = param(1.5, "deceleration the stop is planned with (capped by limits.a_max)", "m/s^2", 0.05, 50.0)
     reaction_time: float = param(0.15, "delay before braking takes effect (control period + base lag)", "s", 0.0, 2.0)
     person_motion: bool = param(True, "count a person walking toward the robot against the stopping budget")
+    resume_ramp: float = param(2.0, "after a re-acquisition or re-enable, the speed limits grow to full over this time"
+                               " (0 = off)", "s", 0.0, 30.0)
+    emergency_decel: float = param(1.0, "the stop path brakes at least this hard, whatever limits.a_max", "m/s^2",
+                                   0.1, 50.0)
+    emergency_dw: float = param(3.0, "the stop path stops turning at least this hard, whatever limits.dw_max",
+                                "rad/s^2", 0.1, 100.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,9 +94,13 @@ class SafetyLimiter:
         self.limits = limits
         self.robot_radius = robot_radius
         self.limiter = Limiter(limits, accel_limit=True)
+        self._brake_limits = dataclasses.replace(limits, a_max=max(limits.a_max, params.emergency_decel),
+                                                 dw_max=max(limits.dw_max, params.emergency_dw))
         self.limiter.reset(0.0, 0.0)  # a base starts at rest; the node resets to the measured velocity
         self.status = SafetyStatus(math.inf, "", math.inf, math.inf, False)
         self.scaled_steps = 0
+        # soft start: (time into the ramp, |v| and |w| it starts from), None when off
+        self._ramp: tuple[float, float, float] | None = None
 
     @property
     def decel(self) -> float:
@@ -88,8 +111,45 @@ class SafetyLimiter:
         """Start the acceleration limit from (v, w), e.g. the measured velocity at start."""
         self.limiter.reset(v, w)
 
+    def start_ramp(self) -> None:
+        """Begin the soft start from the last published command (see the module docstring)."""
+        if self.p.resume_ramp <= 0.0:
+            return
+        pv, pw = self.limiter.prev or (0.0, 0.0)
+        self._ramp = (-1.0, abs(pv), abs(pw))  # t < 0: not started; its first step is t = 0
+
+    @property
+    def ramping(self) -> bool:
+        return self._ramp is not None
+
+    def _soft_start(self, v: float, w: float, dt: float) -> tuple[float, float]:
+        if self._ramp is None:
+            return v, w
+        t, v0, w0 = self._ramp
+        # the ramp's clock starts at its first step: dt before it (a late tick after an
+        # enable call) is no time spent ramping
+        t = 0.0 if t < 0.0 else t + dt
+        s = min(t / self.p.resume_ramp, 1.0)
+        lim = self.limits
+        v_cap = v0 + s * (max(lim.v_max, -lim.v_min) - v0)
+        w_cap = w0 + s * (lim.w_max - w0)
+        v = min(max(v, -v_cap), v_cap)
+        w = min(max(w, -w_cap), w_cap)
+        self._ramp = None if s >= 1.0 else (t, v0, w0)
+        return v, w
+    def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:
+        """The velocity and acceleration limits alone (no robot pose to judge clearance by)."""
+        if not braking:
+            return self.limiter(*self._soft_start(v, w, dt), dt)
+        # the stop ramp only lowers |v| and |w|: the raised limits only let it fall faster
+        self.limiter.p = self._brake_limits
+        try:
+            return self.limiter(v, w, dt)
+        finally:
+            self.limiter.p = self.limits
+
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
-                 obstacles: NDArray[np.float64] = NO_OBSTACLES) -> tuple[float, float]:
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False) -> tuple[float, float]:
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
@@ -98,7 +158,7 @@ class SafetyLimiter:
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
-        return self.limiter(v, w, dt)
+        return self.limit(v, w, dt, braking)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
                    obstacles: NDArray[np.float64]) -> float:

@@ -23,6 +23,7 @@ from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, Con
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception, predicted_discs
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
@@ -83,36 +84,52 @@ class _Surroundings:
         return out
 
 
+class InProcessRun:
+    """One scenario stepped in-process: :meth:`step` is one control period (person model,
+    controller, optional safety filter, base), returning that period's log row. :func:`run`
+    drives it to the end; ``accompany bench step`` times each call."""
+
+    def __init__(self, scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
+                 accel_limit: bool | None = None, safety: SafetyLimiter | None = None,
+                 perception: PerceptionParams | None = None) -> None:
+        self.scenario = scenario
+        self.cfg = dataclasses.replace(cfg, side=scenario.side)
+        self.person_model = scenario.person_model()
+        duration = min(scenario.duration, self.person_model.duration + 5.0)
+        self.dt = 1.0 / self.cfg.rate_hz
+        self.n = int(round(duration / self.dt)) + 1
+        self.ctrl = AccompanyController(self.cfg, accel_limit)
+        self.robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(self.person_model.state(0.0)))
+        self.safety = safety
+        self.env = _Surroundings(scenario, self.cfg, perception, scenario.seed)
+
+    def step(self, i: int) -> tuple[float, ...]:
+        """Step ``i`` (at t = i dt): the row (t, robot x y th, person x y th, v, w,
+        desired x y, reference x y, forced) logged before the base moves."""
+        t = i * self.dt
+        ps = self.person_model.state(t)
+        robot = self.robot
+        pose = robot.pose
+        self.env.step(t, self.dt if i else 0.0, ps, pose)
+        obstacles = self.env.obstacles(t, pose, robot.v, ps)
+        out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles)
+        v, w = out.v, out.w
+        if self.safety is not None:
+            v, w = self.safety(v, w, self.dt, pose, ps, obstacles)
+        robot.step(v, w, self.dt)
+        return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
+                out.desired.x, out.desired.y, out.reference.x, out.reference.y, _forced(out))
+
+
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
         accel_limit: bool | None = None, safety: SafetyLimiter | None = None,
         perception: PerceptionParams | None = None) -> Trajectory:
     """Run one scenario in-process, far faster than real time; ``safety`` (if given)
     filters every command after the controller, as in the node. The controller sees the
     true person and the scenario's obstacles in its sensing mode (centres or scan)."""
-    cfg = dataclasses.replace(cfg, side=scenario.side)
-    person_model = scenario.person_model()
-    duration = min(scenario.duration, person_model.duration + 5.0)
-    dt = 1.0 / cfg.rate_hz
-    n = int(round(duration / dt)) + 1
-    ctrl = AccompanyController(cfg, accel_limit)
-    p0 = person_model.state(0.0)
-    robot = DiffDriveBase(base or BaseParams(), scenario.robot_pose(p0))
-    env = _Surroundings(scenario, cfg, perception, scenario.seed)
-    log = np.zeros((n, 14))
-    for i in range(n):
-        t = i * dt
-        ps = person_model.state(t)
-        pose = robot.pose
-        env.step(t, dt if i else 0.0, ps, pose)
-        obstacles = env.obstacles(t, pose, robot.v, ps)
-        out = ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles)
-        v, w = out.v, out.w
-        if safety is not None:
-            v, w = safety(v, w, dt, pose, ps, obstacles)
-        log[i] = (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
-                  out.desired.x, out.desired.y, out.reference.x, out.reference.y, _forced(out))
-        robot.step(v, w, dt)
-    return _trajectory(log, scenario, cfg, env.bystanders())
+    sim = InProcessRun(scenario, cfg, base, accel_limit, safety, perception)
+    log = np.array([sim.step(i) for i in range(sim.n)], dtype=float)
+    return _trajectory(log, scenario, sim.cfg, sim.env.bystanders())
 
 
 def _forced(out: ControlOutput | None) -> float:
@@ -143,13 +160,19 @@ def amfitrack_estimator() -> EstimatorParams:
 
 def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
                estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
-               supervisor: SupervisorParams | None = None) -> Trajectory:
-    """One scenario with the person seen through ``sensor`` and the robot's whole chain."""
+               supervisor: SupervisorParams | None = None, world_params: WorldParams | None = None,
+               frames: FrameParams | None = None, robot_pose: bool = False) -> Trajectory:
+    """One scenario with the person seen through ``sensor`` and the robot's whole chain.
+
+    The controller gets the base's odometry (which drifts under ``world_params.slip``);
+    with ``robot_pose`` also the true robot pose, as motion capture gives it, for the
+    pose. ``frames`` are the controller's fixed transforms. The log holds the truth."""
     cfg = dataclasses.replace(cfg, side=sc.side)
-    world = SimWorld(sc, sensor, WorldParams(step_hz=cfg.rate_hz, seed=seed))
+    world_params = dataclasses.replace(world_params or WorldParams(), step_hz=cfg.rate_hz, seed=seed)
+    world = SimWorld(sc, sensor, world_params)
     if estimator is None and sensor.source == "amfitrack":
         estimator = amfitrack_estimator()
-    pipe = Pipeline(cfg, supervisor, estimator, safety)
+    pipe = Pipeline(cfg, supervisor, estimator, safety, frames, external_pose=robot_pose)
     scan_mode = sc.sensing.obstacles == "scan"
     static = len(sc.walls) == 0 and world.places.static
     pipe.set_obstacles(sc.obstacles if not scan_mode else NO_OBSTACLES)
@@ -159,7 +182,9 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
     seen: list[NDArray[np.float64]] = []
     for i in range(n):
         t, robot = world.t, world.robot
-        pipe.on_odom(t, robot, world.base.v, world.base.w, t)
+        pipe.on_odom(t, world.base.odom, world.base.v, world.base.w, t)
+        if robot_pose:
+            pipe.on_robot_pose(t, robot, t)
         for s in world.sense():
             pipe.on_person(s.stamp, s.x, s.y, s.in_robot_frame, t)
         if scan_mode:

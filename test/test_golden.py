@@ -40,7 +40,7 @@ import pytest
 from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
-from accompany_ros.core.params import METHODS
+from accompany_ros.core.params import METHODS, FormationParams
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 
@@ -61,8 +61,13 @@ def _log(sc: Scenario, cfg: tables.ControllerConfig, accel: bool | None = None) 
 
 
 def golden_runs() -> dict[str, Callable[[], Log]]:
-    """Run name -> a function producing its log (lazy, so a test runs only its own)."""
-    cfg = tables.default_config()
+    """Run name -> a function producing its log (lazy, so a test runs only its own).
+
+    The formation change (issue 14, core/formation.py) is off here: the logs were recorded
+    from the paper's side-by-side controller, which is what it falls back to when off, so
+    they still guard that every other code path reproduces them. (With it on, the Table 4
+    runs, posts on the robot's path, drop behind the person by design.)"""
+    cfg = dataclasses.replace(tables.default_config(), formation=FormationParams(enabled=False))
     runs: dict[str, Callable[[], Log]] = {"figure8": lambda: _log(tables.figure8_scenario(), cfg)}
     for method in METHODS:
         c = dataclasses.replace(cfg, method=method, avoidance="none")

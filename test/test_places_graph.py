@@ -4,13 +4,12 @@ post and no obstacle centres; the controller sees them only through its scan per
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from accompany_ros.bench.graph import read_bag, run_graph
+from accompany_ros.bench.graph import pick_domain, read_bag, run_graph
 from accompany_ros.core.accompany import zeta_arrays
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.sim.scenario import Scenario
@@ -22,7 +21,7 @@ CFG = ControllerConfig()
 
 def test_laser_only_corridor_and_post(tmp_path: Path) -> None:
     sc = Scenario.load_named("corridor_post_scan")
-    r = run_graph("corridor_post_scan", tmp_path, source="vicon", domain_id=130 + os.getpid() % 20,
+    r = run_graph("corridor_post_scan", tmp_path, source="vicon", domain_id=pick_domain(0),
                   controller={"scan_topic": "scan"})
     assert r.returncodes["sim"] == 0, r.logs["sim"]
     assert "Traceback" not in "".join(r.logs.values()), r.logs

@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, soak, step, sweep, tables, walks
+    from accompany_ros.bench import demo, faults, soak, step, suite, sweep, tables, walks
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     walks.add_walks_arguments(bsub.add_parser("walks", help="real pedestrian walks: admittance vs PID vs VSM"))
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
     step.add_step_arguments(bsub.add_parser("step", help="in-process runner cost per control step (us)"))
+    suite.add_suite_arguments(bsub.add_parser("suite", help="every method in corridors, doorways, crowds (config/scenarios/suite)"))
 
     tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
     sweep.add_sweep_arguments(sub.add_parser(

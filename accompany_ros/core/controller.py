@@ -1,5 +1,6 @@
 """The accompanying controller: one following method, one avoidance term, the limiter.
 
+    formation   beside (X_d, the paper) | tandem where there is no room   -> target
     method      admittance (eq 6-13) | pid | vsm         -> u_0 = (v, w)
     avoidance   bd (eq 14-16) | bd2 | apf | vsm | none   -> u = u_0 + sum u_ob
     limiter     velocity box, optional acceleration limit -> published command
@@ -18,12 +19,13 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, desired_pose, desired_velocity, predict, zeta
 from accompany_ros.core.admittance import AdmittanceFilter
-from accompany_ros.core.avoidance import clear_target
+from accompany_ros.core.avoidance import clear_target, condense_points
 from accompany_ros.core.avoidance.apf import apf_term
 from accompany_ros.core.avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvoider
 from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
+from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
@@ -57,7 +59,8 @@ class ControlOutput:
     force: tuple[float, float]
     sigma_active: bool
     avoiding: bool
-    side: str = "left"  # the side accompanied at this step (AccompanyController.side)
+    forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
+    side: str = "left"  # the side the robot walks on now
 
 
 class AccompanyController:
@@ -69,11 +72,16 @@ class AccompanyController:
         self.admittance = AdmittanceFilter(cfg.admittance, cfg.rho_d)
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
+        self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
         self.t_prev: float | None = None
-        self.side = cfg.side
         self.engaged = False
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
         self._t_avoided = -math.inf  # the last time the avoidance term acted, s
+
+    @property
+    def side(self) -> str:
+        """The side the robot walks on (explicit state: the formation rule may change it)."""
+        return self.formation.side
 
     def reset(self) -> None:
         """Start over; the side is kept (the robot is still where it was), and it must
@@ -84,6 +92,7 @@ class AccompanyController:
         self.inner.reset()
         self.limiter.prev = None
         self.bd.reset()
+        self.formation.reset(self.side)  # the robot is still where it was
 
     def step(
         self,
@@ -103,10 +112,14 @@ class AccompanyController:
         self.t_prev = t
         self._update_side(t, robot, person)
         side = self.side
-        xd = desired_pose(person, side, cfg.rho_d)
-        xd_vel = desired_velocity(person, side, cfg.rho_d)
-        dv, dw = self._avoidance(robot, obstacles, person)
-        if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0:
+        target = self.formation.update(t, person, robot, obstacles, desired_pose(person, side, cfg.rho_d),
+                                       desired_velocity(person, side, cfg.rho_d))
+        xd, xd_vel = target.pose, target.velocity
+        obstacles = self.formation.relevant(obstacles, robot, person)
+        dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
+        # in tandem the target is on the person's own trail, where they could walk: moved
+        # out of a walker's disc it was pushed toward the walkers, not out of their way
+        if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0 and not target.tandem:
             sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
@@ -132,10 +145,11 @@ class AccompanyController:
         v, w = self.limiter(v0 + dv, w0 + dw, dt)
         if dv != 0.0 or dw != 0.0:
             self._t_avoided = t
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, side)
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
-        """The side-change rule (the one place that decides a change of formation).
+        """The turn-about side rule (the blocked-side rule and tandem are in
+        :mod:`accompany_ros.core.formation`, which owns the side).
 
         A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
         desired pose) and then, after the person's walking direction has turned by more
@@ -161,14 +175,14 @@ class AccompanyController:
         if abs(rho - cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA:
             self.engaged, self._side_heading = True, person.th
             return
-        if not self.engaged:
+        if not self.engaged or self.formation.forced:  # a forced formation is the formation rule's
             return
         other = "right" if self.side == "left" else "left"
         if abs(wrap(alpha - alpha_desired(other))) > SIDE_SWITCH_ALPHA or rho > SIDE_SWITCH_RANGE or \
                 abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN or \
                 t - self._t_avoided < SIDE_SWITCH_QUIET:
             return
-        self.side = other
+        self.formation.side = other
         self._side_heading = person.th
         # the admittance reference restarts at the robot, as at the start: before the
         # change it swung round with the person's turn toward the old side's pose

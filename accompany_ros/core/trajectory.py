@@ -6,6 +6,9 @@ Arrays: ``t`` (N,) in s, ``robot`` and ``person`` (N, 3) as (x, y, th) with the 
 walking direction, ``cmd`` (N, 2) as (v, w); ``desired`` and ``reference`` (N, 3) are
 the controller's X_d and X_u where the runner knows them. A command stream evaluated
 alone has ``robot`` and ``person`` with zero rows (:attr:`commands_only`).
+``walls`` are segments (M, 4); ``bystanders`` (N, K, 2) the positions of people walking
+by, NaN where fewer than K are present; ``forced`` (N,) marks the samples where the
+controller was in a forced formation (tandem, :mod:`accompany_ros.core.formation`).
 """
 
 from __future__ import annotations
@@ -33,6 +36,9 @@ class Trajectory:
     desired: Array | None = None
     reference: Array | None = None
     alpha_d: Array | None = None  # (N,) per-sample alpha_d where the controller changed sides
+    walls: Array | None = None
+    bystanders: Array | None = None
+    forced: NDArray[np.bool_] | None = None
 
     @property
     def sides(self) -> str | Array:
@@ -48,4 +54,5 @@ class Trajectory:
         if self.commands_only:
             raise ValueError("a command-only trajectory has no accompanying metrics")
         return compute(self.t, self.robot, self.person, self.cmd, self.sides, self.rho_d,
-                       self.obstacles, self.robot_radius, u_prev=u_prev)
+                       self.obstacles, self.robot_radius, u_prev=u_prev, walls=self.walls,
+                       bystanders=self.bystanders, forced=self.forced)

@@ -73,6 +73,7 @@ from accompany_ros.nodes.common import (
 )
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.frames import FrameParams, Frames
+from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import REASONS, RUNNING, ClockWatchdog, SupervisorParams, yaw_of
@@ -81,8 +82,6 @@ FRAME_MODES = ("auto", "robot", "world")
 #: markers are for people watching: 10 Hz is plenty (Hz)
 MARKER_HZ = 10.0
 DIAG_HZ = 1.0
-#: a scan point cluster breaks where neighbours are further apart than this (m)
-SCAN_CLUSTER_GAP = 0.15
 WARN_THROTTLE = 2.0  # s
 #: input stamps further than this from the node's clock mean mixed clocks (wall vs sim) (s)
 CLOCK_MISMATCH = 5.0
@@ -106,10 +105,11 @@ class ControllerNode(Node):
         self.est_names = declare_specs(self, EstimatorParams, "estimator.")
         self.safety_names = declare_specs(self, SafetyParams, "safety.", read_only=True)
         self.frame_names = declare_specs(self, FrameParams, "frames.", read_only=True)
+        self.scan_names = declare_specs(self, PerceptionParams, "scan.", read_only=True)
         person_topic = declare(self, "person_topic", "human/pose", "person pose topic (PoseStamped)")
         odom_topic = declare(self, "odom_topic", "odom", "odometry topic (Odometry)")
         obstacles_topic = declare(self, "obstacles_topic", "obstacles", "obstacle centres (PoseArray)")
-        scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source ('' = off)")
+        scan_topic = declare(self, "scan_topic", "", "optional LaserScan obstacle source, e.g. scan ('' = off)")
         robot_pose_topic = declare(self, "robot_pose_topic", "",
                                    "optional motion-capture robot pose (PoseStamped, world frame) replacing the "
                                    "odometry pose ('' = off)")
@@ -134,13 +134,13 @@ class ControllerNode(Node):
         self.cfg, sup_p, est_p, safety_p = self._candidate([])
         frames = build(FrameParams, values(self, self.frame_names, "frames."))
         self.pipe = Pipeline(self.cfg, sup_p, est_p, safety_p, frames, external_pose=bool(robot_pose_topic),
-                             publish_idle=publish_idle)
+                             publish_idle=publish_idle,
+                             perception=build(PerceptionParams, values(self, self.scan_names, "scan.")))
         self.pipe.set_enabled(enabled)
         self._clock_warned = False
         self._type_warned: set[str] = set()
         self._warned: dict[str, float] = {}  # monotonic time of the last warning per reason
         self.centres: NDArray[np.float64] = NO_OBSTACLES
-        self.scan_obstacles: NDArray[np.float64] = NO_OBSTACLES
         self.ticks = 0
         self.tick_times: collections.deque[float] = collections.deque(maxlen=200)
         self.step_ms: collections.deque[float] = collections.deque(maxlen=2000)
@@ -321,27 +321,15 @@ class ControllerNode(Node):
         self._update_obstacles()
 
     def _on_scan(self, msg: LaserScan) -> None:
-        """Each cluster of scan points becomes one circle (centre, half its extent)."""
-        robot = self.pipe.robot
-        if robot is None:
-            return
-        r = np.asarray(msg.ranges, dtype=float)
-        a = msg.angle_min + msg.angle_increment * np.arange(len(r))
-        ok = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
-        xs = robot.x + r[ok] * np.cos(a[ok] + robot.th)
-        ys = robot.y + r[ok] * np.sin(a[ok] + robot.th)
-        circles = []
-        if len(xs):
-            breaks = np.flatnonzero(np.hypot(np.diff(xs), np.diff(ys)) > SCAN_CLUSTER_GAP) + 1
-            for cx, cy in zip(np.split(xs, breaks), np.split(ys, breaks), strict=True):
-                mx, my = float(cx.mean()), float(cy.mean())
-                circles.append((mx, my, max(float(np.hypot(cx - mx, cy - my).max()), 0.05)))
-        self.scan_obstacles = np.array(circles).reshape(-1, 3)
-        self._update_obstacles()
+        """Walls as point sets, small clusters as tracked discs, the person left out
+        (:mod:`accompany_ros.runtime.perception`, run by the pipeline)."""
+        reason = self.pipe.on_scan(stamp_to_sec(msg.header.stamp), np.asarray(msg.ranges, dtype=float),
+                                   msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
+        if reason is not None:
+            self._reject(reason, "scan", counted=True)
 
     def _update_obstacles(self) -> None:
-        both = self.centres if len(self.scan_obstacles) == 0 else np.vstack([self.centres, self.scan_obstacles])
-        self.pipe.set_obstacles(both)
+        self.pipe.set_obstacles(self.centres)
 
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:
@@ -460,6 +448,7 @@ class ControllerNode(Node):
         out["estimator_rejected"] = str(self.pipe.estimator.rejected)
         out["obstacles_kept"] = str(len(self.pipe.obstacles))
         out["clock_stalls"] = str(self.watchdog.stalls)
+        out["rejected_scan"] = str(sum(n for k, n in rejects.items() if k.startswith("scan_")))
         st = self.pipe.safety.status
         out["safety_v_cap"] = f"{st.v_cap:.3f}"
         out["safety_limiting"] = st.limiting or "-"

@@ -13,7 +13,11 @@ Inputs arrive as plain numbers with their stamps (s) and the clock reading ``now
 * :meth:`Pipeline.on_robot_pose`: with ``external_pose``, the robot pose from motion
   capture (VICON world frame) replaces the odometry pose, which drifts; odometry then
   only gives the velocity;
-* :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius).
+* :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius);
+* :meth:`Pipeline.on_scan`: a LaserScan's ranges, turned into obstacles by
+  :class:`~accompany_ros.runtime.perception.ScanPerception` (placed with the robot pose
+  at the scan's stamp, the accompanied person removed, expiring); each tick uses the
+  obstacles set plus the scan's unexpired ones.
 
 :meth:`Pipeline.tick` is one control step: the :class:`Supervisor` decides from the input
 ages, the controller computes a command from the estimate while the inputs are fresh,
@@ -52,6 +56,7 @@ from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
 from accompany_ros.runtime.frames import FrameParams, Frames
+from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import (
     Decision,
@@ -84,8 +89,10 @@ class Pipeline:
 
     def __init__(self, cfg: ControllerConfig, supervisor: SupervisorParams | None = None,
                  estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
-                 frames: FrameParams | None = None, external_pose: bool = False, publish_idle: bool = True) -> None:
+                 frames: FrameParams | None = None, external_pose: bool = False, publish_idle: bool = True,
+                 perception: PerceptionParams | None = None) -> None:
         self.cfg = cfg
+        self.perception = ScanPerception(perception)
         self.frames = Frames(frames)
         self.external_pose = external_pose
         self.publish_idle = publish_idle
@@ -266,6 +273,26 @@ class Pipeline:
         self.obstacles = arr[keep]
         self._selected_at = (rx, ry)
 
+    def on_scan(self, stamp: float, ranges: NDArray[np.float64], angle_min: float, angle_increment: float,
+                range_min: float, range_max: float, now: float) -> str | None:
+        """A LaserScan in the robot frame at ``stamp``; the refusal reason, or None if taken."""
+        if not math.isfinite(stamp) or stamp > now + self.sup.p.max_future:
+            return self._refuse("scan", "future" if math.isfinite(stamp) else "non_finite")
+        robot = self.history.at(stamp) or self.robot
+        if robot is None:
+            return self._refuse("scan", "no_odom_at_stamp")
+        person = self.person(stamp)
+        reason = self.perception.on_scan(stamp, robot, ranges, angle_min, angle_increment, range_min, range_max,
+                                         None if person is None else (person.x, person.y))
+        return None if reason is None else self._refuse("scan", reason)
+
+    def current_obstacles(self, now: float, robot: Pose | None) -> NDArray[np.float64]:
+        """The obstacles set plus the scan's unexpired ones."""
+        if robot is None or self.perception.stamp is None:
+            return self.obstacles
+        scan = self.perception.obstacles(now, robot, self.robot_vel[0], self.cfg.robot_radius)
+        return self.obstacles if len(scan) == 0 else np.vstack([self.obstacles, scan])
+
     # --- control step ----------------------------------------------------------------------
     def person(self, now: float) -> PersonState | None:
         return self.estimator.state(now) if self.estimator.initialised else None
@@ -297,6 +324,7 @@ class Pipeline:
             self.history.clear()
             self.estimator.reset()
             self.robot = self.t_odom = self.t_person = None
+            self.perception.reset()
             self.reseeds["clock_back"] += 1
         self.last_tick = now
         self._reselect_if_moved()
@@ -304,6 +332,7 @@ class Pipeline:
         robot = None if self.robot is None else (self.history.at(now) or self.robot)
         person = self.person(now)
         out = None
+        obstacles = self.current_obstacles(now, robot)
         changed = dec.changed
         if not self.enabled:
             # the operator drives: no command of ours, one zero to hand over
@@ -318,7 +347,7 @@ class Pipeline:
                 if dec.reset or self._resume:
                     self.safety.start_ramp()
                     self._resume = False
-                out = self.ctrl.step(now, robot, self.robot_vel, person, self.obstacles)
+                out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles)
             if out is not None and not (math.isfinite(out.v) and math.isfinite(out.w)):
                 self.rejects["controller_non_finite"] += 1
                 out = None
@@ -333,7 +362,7 @@ class Pipeline:
         if robot is None:
             v, w = self.safety.limit(v, w, dt, braking=out is None)
         else:
-            v, w = self.safety(v, w, dt, robot, person, self.obstacles, braking=out is None)
+            v, w = self.safety(v, w, dt, robot, person, obstacles, braking=out is None)
         self.sup.published(v, w)
         if out is not None:
             self.last_out = out

@@ -12,6 +12,11 @@ Faults (issue 5): random dropouts, bursts of dropouts, a scheduled blackout, lat
 jitter, extra noise, a range limit, a one-sample glitch, wheel slip and bias, a delayed
 base (commands reach the wheels late) and odometry that dies.
 The beacon's yaw is deliberately NOT the walking direction (it sits in a pocket).
+
+The scenario's posts, walls and bystanders live in :attr:`SimWorld.places`
+(:class:`~accompany_ros.sim.places.Places`), stepped with the person and the base;
+:meth:`SimWorld.scan` gives the LaserScan ranges due now (at the scenario's scan rate)
+and :meth:`SimWorld.obstacle_centres` what a perfect detector would publish.
 """
 
 from __future__ import annotations
@@ -22,12 +27,14 @@ import heapq
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import BaseParams, param
 from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.sim.base import DiffDriveBase
+from accompany_ros.sim.places import Places
 from accompany_ros.sim.scenario import Scenario
 
 SOURCES = ("amfitrack", "vicon")
@@ -106,6 +113,10 @@ class SimWorld:
         self.person_k = 0  # steps of the walk's own clock: it stands still while ``hold_person``
         self.hold_person = False
         self.receiver = Frames(FrameParams(sensor.receiver_x, sensor.receiver_y, sensor.receiver_yaw))
+        self.places = Places(scenario)
+        self.places.step(0.0, 0.0, self.person, self.base.pose)
+        self._next_scan = 0.0
+        self._scan_rng = np.random.default_rng([int(world.seed), 1])  # the pose noise keeps its own stream
         self._next_sample = 0.0
         self._burst_until = -1.0
         self._queue: list[PoseSample] = []
@@ -144,6 +155,20 @@ class SimWorld:
             if self.world.loop and self.person_t > self.person_model.duration:
                 self.person_k = 0  # a figure-8 ends where it starts; a straight walk jumps back
         self.person = self.person_model.state(self.person_t)
+        self.places.step(self.t, self.dt, self.person, self.base.pose)
+
+    def obstacle_centres(self) -> NDArray[np.float64]:
+        """Obstacle discs (x, y, r) in odom as a detector in range would report them now."""
+        return self.places.centres(self.robot)
+
+    def scan(self) -> NDArray[np.float64] | None:
+        """The ranges of a scan due now (robot frame, from -pi, the scenario's increment), or None."""
+        t = self.t
+        spec = self.scenario.sensing.scan
+        if t + 1e-9 < self._next_scan:
+            return None
+        self._next_scan += 1.0 / spec.rate
+        return self.places.scan(self.robot, self.person, spec, self._scan_rng)
 
     def _period(self) -> float:
         s = self.sensor

@@ -62,6 +62,8 @@ class EstimatorParams:
     speed_sigma: float = param(1.0, "white-noise acceleration along the walk in the turn model", "m/s^2",
                                0.01, 20.0)
     turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
+    direction_window: float = param(0.8, "while walking, the direction is that of the displacement over this "
+                                    "last stretch of path (0 = the turn model's or the velocity's)", "m", 0.0, 5.0)
 
 
 #: on stopping, the direction of this last stretch walked is held (m): long against the
@@ -148,6 +150,9 @@ class PersonEstimator:
         self._moving = False
         self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
         self.turn: TurnTracker | None = None
+        self._path_dir: float | None = None
+        # (path length, x, y) of the filtered positions while walking, for direction_window
+        self._path: collections.deque[tuple[float, float, float]] = collections.deque()
 
     @property
     def initialised(self) -> bool:
@@ -160,6 +165,8 @@ class PersonEstimator:
         self.turn = None
         self._moving = False
         self._trail.clear()
+        self._path.clear()
+        self._path_dir = None
         if initial_heading is not None:
             self.heading = initial_heading
 
@@ -217,7 +224,38 @@ class PersonEstimator:
         self.t = t
         self._update_heading(dt)
         self._update_turn(t, x, y)
+        self._update_path_direction(dt)
         return True
+
+    def _update_path_direction(self, dt: float) -> None:
+        """While walking, the walking direction is that of the displacement over the last
+        ``direction_window`` of path, and the turn rate the low-passed rate of change of
+        that direction (see the module docstring). The velocity's direction, filtered or
+        from the turn model, follows the wobble of a walk's position (a sway, or the
+        2.5 Hz annotations of a tracked walk) within half a second; a body's direction does
+        not, and a desired pose that swings with it drags the robot out of the band. The
+        track replay (sim.person.TrackWalk) defines the direction as the chord over
+        +-0.4 m of path about the person; seen causally, the same 0.8 m span ends at the
+        person. Until that much has been walked, the velocity's direction stays."""
+        win = self.p.direction_window
+        if win <= 0.0 or not self._moving:
+            self._path.clear()
+            self._path_dir = None
+            return
+        px, py = float(self.x[0]), float(self.x[1])
+        s = self._path[-1][0] + math.hypot(px - self._path[-1][1], py - self._path[-1][2]) if self._path else 0.0
+        self._path.append((s, px, py))
+        while len(self._path) > 2 and s - self._path[1][0] >= win:
+            self._path.popleft()
+        s0, x0, y0 = self._path[0]
+        if s - s0 < win:
+            return
+        new = math.atan2(py - y0, px - x0)
+        if self._path_dir is not None:
+            a = self._blend(dt, keep=False)
+            self.turn_rate += a * (wrap(new - self._path_dir) / dt - self.turn_rate)
+        self._path_dir = new
+        self.heading = new
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

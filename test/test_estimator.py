@@ -28,11 +28,15 @@ def test_straight_walk_converges() -> None:
     assert abs(s.w) < 0.2
 
 
+#: the filters alone, without the path-direction rule (direction_window 0)
+FILTERS = EstimatorParams(direction_window=0.0)
+
+
 def test_circle_converges() -> None:
     r, v = 3.0, 1.0
     w = v / r
     rng = np.random.default_rng(2)
-    est = PersonEstimator()
+    est = PersonEstimator(FILTERS)
     errs = []
     for t in _irregular_times(20.0, 100.0):
         a = w * t
@@ -114,8 +118,8 @@ def _circle_heading_errors(params: EstimatorParams, noise: float, seed: int) -> 
 def test_turn_model_removes_the_lag_on_a_curve() -> None:
     """The constant-velocity track lags a turning walk; the coordinated-turn model does not,
     and it is no noisier with 3 cm of position noise."""
-    with_turn = _circle_heading_errors(EstimatorParams(), 0.03, 4)
-    without = _circle_heading_errors(EstimatorParams(turn_model_speed=20.0), 0.03, 4)
+    with_turn = _circle_heading_errors(FILTERS, 0.03, 4)
+    without = _circle_heading_errors(EstimatorParams(turn_model_speed=20.0, direction_window=0.0), 0.03, 4)
     assert abs(with_turn.mean()) < 0.01 < abs(without.mean()) / 2.0  # bias, rad (lag x turn rate)
     assert np.sqrt(np.mean(with_turn**2)) < 0.5 * np.sqrt(np.mean(without**2))
 
@@ -141,3 +145,42 @@ def test_direction_held_after_a_stop_is_the_one_walked() -> None:
             est.update(t, x + ex, ey)
         worst = max(worst, abs(wrap(est.state().th)))
     assert worst < 0.15, worst
+
+
+def test_path_direction_on_a_circle_is_the_chord_of_the_last_window() -> None:
+    """The documented reading: while walking, the direction is the chord over the last
+    direction_window of path, which on a circle of radius r lags the tangent by half the
+    window's angle, window / (2 r); the turn rate is still the circle's."""
+    r, v, win = 3.0, 1.0, EstimatorParams().direction_window
+    rng = np.random.default_rng(2)
+    est = PersonEstimator()
+    errs = []
+    for t in _irregular_times(20.0, 100.0):
+        a = v / r * t
+        est.update(float(t), r * math.sin(a) + rng.normal(0, 0.005), r * (1 - math.cos(a)) + rng.normal(0, 0.005))
+        if t > 5.0:
+            s = est.state()
+            errs.append((wrap(s.th - a), s.w - v / r))
+    e = np.array(errs)
+    assert abs(e[:, 0].mean() + win / (2.0 * r)) < 0.01
+    assert abs(e[:, 1].mean()) < 0.02
+
+
+def test_path_direction_ignores_a_sway() -> None:
+    """A straight walk at 1 m/s with a 0.05 m sideways sway at 1.25 Hz (the wobble of a
+    2.5 Hz track annotation, or a gait): the velocity swings by about 0.4 rad, the
+    walking direction of the path rule stays within 0.05 rad of the walk's, and within a
+    third of the filters' own direction error."""
+    def worst(params: EstimatorParams) -> float:
+        rng = np.random.default_rng(3)
+        est = PersonEstimator(params)
+        out = 0.0
+        for t in _irregular_times(15.0, 100.0):
+            y = 0.05 * math.sin(2.0 * math.pi * 1.25 * t)
+            est.update(float(t), float(t) + rng.normal(0, 0.002), y + rng.normal(0, 0.002))
+            if t > 3.0:
+                out = max(out, abs(wrap(est.state().th)))
+        return out
+
+    path, filters = worst(EstimatorParams()), worst(FILTERS)
+    assert path < 0.05 < filters / 3.0, (path, filters)

@@ -21,6 +21,17 @@ heading errors with and without it are in docs/tuning.md). Without the turn
 model (``turn_model_speed`` above ``max_speed``) the turn rate is the low-passed rate of
 change of the velocity's direction.
 
+What "the direction a person walks" means, while walking: the direction of their
+displacement over the last ``direction_window`` of path (0.8 m, the span of the track
+replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). The
+velocity's direction, from either filter, follows every sway of the position (a gait,
+the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
+swings with it drags the robot out of the comfort band; a body's direction does not
+swing so. The price is a lag on curves, half the window's angle (window / 2r on a
+circle of radius r); the turn rate is the low-passed rate of that direction. Until a
+walk has covered the window, and with ``direction_window`` 0, the filters' direction
+stays. Standing, stopping and resuming are as above.
+
 A measurement further from the prediction than a person can move in the elapsed time
 (``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
 ``reinit_after`` consecutive rejections the filter restarts at the new position, so a

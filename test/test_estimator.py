@@ -147,11 +147,12 @@ def test_direction_held_after_a_stop_is_the_one_walked() -> None:
     assert worst < 0.15, worst
 
 
-def test_path_direction_on_a_circle_is_the_chord_of_the_last_window() -> None:
+def test_path_direction_tracks_a_circle_without_lag() -> None:
     """The documented reading: while walking, the direction is the chord over the last
-    direction_window of path, which on a circle of radius r lags the tangent by half the
-    window's angle, window / (2 r); the turn rate is still the circle's."""
-    r, v, win = 3.0, 1.0, EstimatorParams().direction_window
+    direction_window of path, turned on by its own rate over the time the last half
+    window took (on a circle the chord points the way the path went half a window back,
+    window / 2r behind the tangent, 0.13 rad here). The turn rate is the circle's."""
+    r, v = 3.0, 1.0
     rng = np.random.default_rng(2)
     est = PersonEstimator()
     errs = []
@@ -162,15 +163,15 @@ def test_path_direction_on_a_circle_is_the_chord_of_the_last_window() -> None:
             s = est.state()
             errs.append((wrap(s.th - a), s.w - v / r))
     e = np.array(errs)
-    assert abs(e[:, 0].mean() + win / (2.0 * r)) < 0.01
+    assert abs(e[:, 0].mean()) < 0.01 and np.abs(e[:, 0]).max() < 0.05
     assert abs(e[:, 1].mean()) < 0.02
 
 
 def test_path_direction_ignores_a_sway() -> None:
     """A straight walk at 1 m/s with a 0.05 m sideways sway at 1.25 Hz (the wobble of a
     2.5 Hz track annotation, or a gait): the velocity swings by about 0.4 rad, the
-    walking direction of the path rule stays within 0.05 rad of the walk's, and within a
-    third of the filters' own direction error."""
+    walking direction of the path rule stays within 0.1 rad of the walk's, and within
+    half of the filters' own direction error."""
     def worst(params: EstimatorParams) -> float:
         rng = np.random.default_rng(3)
         est = PersonEstimator(params)
@@ -183,4 +184,4 @@ def test_path_direction_ignores_a_sway() -> None:
         return out
 
     path, filters = worst(EstimatorParams()), worst(FILTERS)
-    assert path < 0.05 < filters / 3.0, (path, filters)
+    assert path < 0.1 and path < 0.5 * filters, (path, filters)

@@ -27,10 +27,13 @@ replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). T
 velocity's direction, from either filter, follows every sway of the position (a gait,
 the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
 swings with it drags the robot out of the comfort band; a body's direction does not
-swing so. The price is a lag on curves, half the window's angle (window / 2r on a
-circle of radius r); the turn rate is the low-passed rate of that direction. Until a
-walk has covered the window, and with ``direction_window`` 0, the filters' direction
-stays. Standing, stopping and resuming are as above.
+swing so. On a curve that chord points the way the path went half a window back
+(window / 2r behind the tangent on a circle of radius r), so it is turned on by its own
+low-passed rate over the time the last half window took: a steady turn is tracked
+without lag, and the rate is that of the smoothed direction, not of the sway. The turn
+rate reported is that rate. Until a walk has covered the window, and with
+``direction_window`` 0, the filters' direction stays. Standing, stopping and resuming
+are as above.
 
 A measurement further from the prediction than a person can move in the elapsed time
 (``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
@@ -162,6 +165,7 @@ class PersonEstimator:
         self._trail: collections.deque[tuple[float, float, float]] = collections.deque()
         self.turn: TurnTracker | None = None
         self._path_dir: float | None = None
+        self._path_rate = 0.0  # low-passed rate of change of _path_dir, rad/s
         # (path length, x, y) of the filtered positions while walking, for direction_window
         self._path: collections.deque[tuple[float, float, float]] = collections.deque()
 
@@ -177,7 +181,7 @@ class PersonEstimator:
         self._moving = False
         self._trail.clear()
         self._path.clear()
-        self._path_dir = None
+        self._path_dir, self._path_rate = None, 0.0
         if initial_heading is not None:
             self.heading = initial_heading
 
@@ -247,11 +251,12 @@ class PersonEstimator:
         not, and a desired pose that swings with it drags the robot out of the band. The
         track replay (sim.person.TrackWalk) defines the direction as the chord over
         +-0.4 m of path about the person; seen causally, the same 0.8 m span ends at the
-        person. Until that much has been walked, the velocity's direction stays."""
+        person; on a curve it is turned on by its own rate over the half window's time (see
+the module docstring). Until that much has been walked, the velocity's direction stays."""
         win = self.p.direction_window
         if win <= 0.0 or not self._moving:
             self._path.clear()
-            self._path_dir = None
+            self._path_dir, self._path_rate = None, 0.0
             return
         px, py = float(self.x[0]), float(self.x[1])
         s = self._path[-1][0] + math.hypot(px - self._path[-1][1], py - self._path[-1][2]) if self._path else 0.0
@@ -264,9 +269,14 @@ class PersonEstimator:
         new = math.atan2(py - y0, px - x0)
         if self._path_dir is not None:
             a = self._blend(dt, keep=False)
-            self.turn_rate += a * (wrap(new - self._path_dir) / dt - self.turn_rate)
+            self._path_rate += a * (wrap(new - self._path_dir) / dt - self._path_rate)
         self._path_dir = new
-        self.heading = new
+        self.turn_rate = self._path_rate
+        # on a steady turn the chord points the way the path went half a window back:
+        # turn it on by the rate over the time that half took
+        w = min(max(self._path_rate, -MAX_TURN_RATE), MAX_TURN_RATE)
+        speed = max(math.hypot(float(self.x[2]), float(self.x[3])), self._hold_below())
+        self.heading = wrap(new + w * 0.5 * win / speed)
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

@@ -149,8 +149,10 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     import sys
     import time
 
-    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": [0, 1, 2],
-                                 "duration": 10.0})  # 12 points
+    # 48 points: enough that an interrupt at the first part on disk always finds some left
+    # (12 finished before the interrupt on a fast machine)
+    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": list(range(12)),
+                                 "duration": 10.0})
     out = tmp_path / "out"
     cmd = [str(Path(sys.executable).parent / "accompany"), "sweep", str(spec), "--out", str(out), "--workers", "2"]
     # own process group: SIGINT to the group is what Ctrl-C on a terminal does
@@ -163,11 +165,11 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     text = err.decode()
     assert p.returncode == 130 and "Traceback" not in text, text
     kept = len(sw.read_rows(out))
-    assert 0 < kept < 12 and f"{kept} finished points are in" in text
+    assert 0 < kept < 48 and f"{kept} finished points are in" in text
     again = subprocess.run(cmd, capture_output=True, timeout=300)
     assert again.returncode == 0
-    assert f"12 points, {kept} already in {out}, ran {12 - kept}" in again.stderr.decode()
-    assert len(sw.read_rows(out)) == 12
+    assert f"48 points, {kept} already in {out}, ran {48 - kept}" in again.stderr.decode()
+    assert len(sw.read_rows(out)) == 48
 
 
 def test_scenario_files_are_taken_from_the_spec_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from accompany_ros.bench.tables import OBSTACLE_RADIUS, default_config, figure8_scenario, snap_paper_placements
 from accompany_ros.core.accompany import PersonState, Pose, predict
@@ -94,6 +95,7 @@ def test_clear_target_leaves_the_inflated_obstacle_on_the_committed_side() -> No
     assert clear_target(outside, ROBOT, obs, 0.3, 0.3) == outside
 
 
+@pytest.mark.slow  # the paper's ten placements with BD: several seconds
 def test_bd_never_collides_on_the_paper_placements() -> None:
     cfg = dataclasses.replace(default_config(), avoidance="bd")
     for x, y in snap_paper_placements(cfg):

@@ -91,6 +91,7 @@ def _check_run(method: str, avoidance: str, placement: tuple[float, float]) -> t
     return float(rho.min()), float(clear.min())
 
 
+@pytest.mark.slow  # the paper's ten placements for every method: about a minute
 def test_every_method_keeps_the_minima_on_the_paper_placements() -> None:
     jobs = [(m, a, p) for m in METHODS for a in tables.TABLE4_METHODS for p in tables.snap_paper_placements(CFG)]
     with ProcessPoolExecutor(max_workers=min(os.cpu_count() or 1, 4)) as ex:  # 120 runs of 60 s

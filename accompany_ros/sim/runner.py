@@ -136,7 +136,7 @@ def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = Non
 
 
 def _forced(out: ControlOutput | None) -> float:
-    return float(bool(getattr(out, "forced", False)))
+    return float(out is not None and out.forced)
 
 
 def _trajectory(log: NDArray[np.float64], sc: Scenario, cfg: ControllerConfig,

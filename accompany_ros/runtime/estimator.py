@@ -27,11 +27,15 @@ replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). T
 velocity's direction, from either filter, follows every sway of the position (a gait,
 the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
 swings with it drags the robot out of the comfort band; a body's direction does not
-swing so. On a curve that chord points the way the path went half a window back
-(window / 2r behind the tangent on a circle of radius r), so it is turned on by its own
-low-passed rate over the time the last half window took: a steady turn is tracked
-without lag, and the rate is that of the smoothed direction, not of the sway. The turn
-rate reported is that rate. Until a walk has covered the window, and with
+swing so. The turn rate reported is the low-passed rate of change of that direction.
+On a curve the chord points the way the path went half a window back (window / 2r
+behind the tangent on a circle of radius r): that lag is kept, not extrapolated away.
+A heading that lags rotates the desired pose about the person at rho_d, which costs
+alpha but not rho; a heading turned on by its own (low-passed, so late) rate overshoots
+every bend of a real path, and a robot that cannot move sideways is thrown out of the
+band by a desired pose that swings past the person's direction and back (on real
+walks through VICON sensing the extrapolated direction was closer to the truth and
+left the band in more runs). Until a walk has covered the window, and with
 ``direction_window`` 0, the filters' direction stays. Standing, stopping and resuming
 are as above.
 
@@ -245,14 +249,11 @@ class PersonEstimator:
     def _update_path_direction(self, dt: float) -> None:
         """While walking, the walking direction is that of the displacement over the last
         ``direction_window`` of path, and the turn rate the low-passed rate of change of
-        that direction (see the module docstring). The velocity's direction, filtered or
-        from the turn model, follows the wobble of a walk's position (a sway, or the
-        2.5 Hz annotations of a tracked walk) within half a second; a body's direction does
-        not, and a desired pose that swings with it drags the robot out of the band. The
-        track replay (sim.person.TrackWalk) defines the direction as the chord over
-        +-0.4 m of path about the person; seen causally, the same 0.8 m span ends at the
-        person; on a curve it is turned on by its own rate over the half window's time (see
-the module docstring). Until that much has been walked, the velocity's direction stays."""
+        that direction (see the module docstring: the chord's lag on a curve is kept,
+        never extrapolated by its rate). The track replay (sim.person.TrackWalk) defines
+        the direction as the chord over +-0.4 m of path about the person; seen causally,
+        the same 0.8 m span ends at the person. Until that much has been walked, the
+        velocity's direction stays."""
         win = self.p.direction_window
         if win <= 0.0 or not self._moving:
             self._path.clear()
@@ -271,12 +272,7 @@ the module docstring). Until that much has been walked, the velocity's direction
             a = self._blend(dt, keep=False)
             self._path_rate += a * (wrap(new - self._path_dir) / dt - self._path_rate)
         self._path_dir = new
-        self.turn_rate = self._path_rate
-        # on a steady turn the chord points the way the path went half a window back:
-        # turn it on by the rate over the time that half took
-        w = min(max(self._path_rate, -MAX_TURN_RATE), MAX_TURN_RATE)
-        speed = max(math.hypot(float(self.x[2]), float(self.x[3])), self._hold_below())
-        self.heading = wrap(new + w * 0.5 * win / speed)
+        self.heading, self.turn_rate = new, self._path_rate
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

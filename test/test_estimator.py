@@ -147,13 +147,13 @@ def test_direction_held_after_a_stop_is_the_one_walked() -> None:
     assert worst < 0.15, worst
 
 
-def test_path_direction_on_a_circle_lags_by_half_the_window() -> None:
+def test_path_direction_tracks_a_circle_without_lag() -> None:
     """The documented reading: while walking, the direction is the chord over the last
     direction_window of path, which on a circle points the way the path went half a
-    window back (window / 2r behind the tangent, 0.13 rad here), steadily: the lag is
-    kept, not extrapolated. The turn rate is the circle's."""
+    window back (window / 2r behind the tangent, 0.13 rad here); once the turn has held
+    for STEADY_WINDOWS windows it is turned on by its rate over the time the last half
+    window took, and the lag is gone. The turn rate is the circle's."""
     r, v = 3.0, 1.0
-    lag = EstimatorParams().direction_window / (2.0 * r)
     rng = np.random.default_rng(2)
     est = PersonEstimator()
     errs = []
@@ -164,7 +164,7 @@ def test_path_direction_on_a_circle_lags_by_half_the_window() -> None:
             s = est.state()
             errs.append((wrap(s.th - a), s.w - v / r))
     e = np.array(errs)
-    assert abs(e[:, 0].mean() + lag) < 0.01 and np.abs(e[:, 0] + lag).max() < 0.03
+    assert abs(e[:, 0].mean()) < 0.01 and np.abs(e[:, 0]).max() < 0.05
     assert abs(e[:, 1].mean()) < 0.02
 
 
@@ -172,9 +172,11 @@ def test_path_direction_does_not_overshoot_a_bend() -> None:
     """A walk at 1 m/s that bends by 0.6 rad on a 0.3 m arc (a pedestrian's change of
     course), 2 mm noise, 10 seeds: the direction moves from the old course to the new
     one without passing it by more than 0.05 rad, and it settles within 0.03 rad of the
-    new course 0.3 m after the window has left the bend. (Turned on by its low-passed rate, the
-    chord passed the new course by 0.28 rad here, and back: the desired pose swung past
-    the person's direction, and the robot was thrown out of the band.)"""
+    new course 0.3 m after the window has left the bend: a bend is not a steady turn, and
+    the chord is not extrapolated through it. (Turned on by its low-passed rate
+    whatever the turn, the chord passed the new course by 0.28 rad here, and back: the
+    desired pose swung past the person's direction, and the robot was thrown out of the
+    band.)"""
     turn, r, v = 0.6, 0.5, 1.0
     arc = turn * r
     worst, settled = 0.0, 0.0

@@ -29,15 +29,17 @@ the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose
 swings with it drags the robot out of the comfort band; a body's direction does not
 swing so. The turn rate reported is the low-passed rate of change of that direction.
 On a curve the chord points the way the path went half a window back (window / 2r
-behind the tangent on a circle of radius r): that lag is kept, not extrapolated away.
-A heading that lags rotates the desired pose about the person at rho_d, which costs
-alpha but not rho; a heading turned on by its own (low-passed, so late) rate overshoots
-every bend of a real path, and a robot that cannot move sideways is thrown out of the
-band by a desired pose that swings past the person's direction and back (on real
-walks through VICON sensing the extrapolated direction was closer to the truth and
-left the band in more runs). Until a walk has covered the window, and with
-``direction_window`` 0, the filters' direction stays. Standing, stopping and resuming
-are as above.
+behind the tangent on a circle of radius r). Where the turn is steady (the direction
+turned the same way, at least at some rate, over the last STEADY_WINDOWS windows of
+path) the chord is turned on by that least rate over the time the last half window
+took, and a steady turn is tracked without lag. A bend that the window passes (a
+change of course, shorter than a window) is not extrapolated: the low-passed rate
+lags the bend and outlives it, so a chord turned on by it overshot every bend of a
+real walk and swung the desired pose past the person's direction and back, and a
+robot that cannot move sideways was thrown out of the band. A heading that lags only
+rotates the desired pose about the person at rho_d, which costs alpha but not rho.
+Until a walk has covered the window, and with ``direction_window`` 0, the filters'
+direction stays. Standing, stopping and resuming are as above.
 
 A measurement further from the prediction than a person can move in the elapsed time
 (``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
@@ -94,6 +96,10 @@ RESUME_FACTOR = 1.5
 MAX_TURN_RATE = math.pi
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
+#: a turn counts as steady where the walking direction turned the same way over this many
+#: direction windows of path: a bend shorter than a window turns the chord over less
+#: than two (see _update_path_direction)
+STEADY_WINDOWS = 2.0
 
 
 #: initial uncertainty of the turn model, started from a walking constant-velocity track
@@ -172,6 +178,8 @@ class PersonEstimator:
         self._path_rate = 0.0  # low-passed rate of change of _path_dir, rad/s
         # (path length, x, y) of the filtered positions while walking, for direction_window
         self._path: collections.deque[tuple[float, float, float]] = collections.deque()
+        # (path length, turn rate) over the last direction_window of path
+        self._rates: collections.deque[tuple[float, float]] = collections.deque()
 
     @property
     def initialised(self) -> bool:
@@ -185,6 +193,7 @@ class PersonEstimator:
         self._moving = False
         self._trail.clear()
         self._path.clear()
+        self._rates.clear()
         self._path_dir, self._path_rate = None, 0.0
         if initial_heading is not None:
             self.heading = initial_heading
@@ -248,15 +257,17 @@ class PersonEstimator:
 
     def _update_path_direction(self, dt: float) -> None:
         """While walking, the walking direction is that of the displacement over the last
-        ``direction_window`` of path, and the turn rate the low-passed rate of change of
-        that direction (see the module docstring: the chord's lag on a curve is kept,
-        never extrapolated by its rate). The track replay (sim.person.TrackWalk) defines
-        the direction as the chord over +-0.4 m of path about the person; seen causally,
-        the same 0.8 m span ends at the person. Until that much has been walked, the
-        velocity's direction stays."""
+        ``direction_window`` of path, turned on by the part of its rate that held through
+        the last STEADY_WINDOWS windows (a steady turn; a bend is not extrapolated), and
+        the turn rate the low-passed rate of change of the chord (see the module
+        docstring). The track replay (sim.person.TrackWalk) defines the direction as the
+        chord over +-0.4 m of path about the person; seen causally, the same 0.8 m span
+        ends at the person. Until that much has been walked, the velocity's direction
+        stays."""
         win = self.p.direction_window
         if win <= 0.0 or not self._moving:
             self._path.clear()
+            self._rates.clear()
             self._path_dir, self._path_rate = None, 0.0
             return
         px, py = float(self.x[0]), float(self.x[1])
@@ -272,7 +283,19 @@ class PersonEstimator:
             a = self._blend(dt, keep=False)
             self._path_rate += a * (wrap(new - self._path_dir) / dt - self._path_rate)
         self._path_dir = new
-        self.heading, self.turn_rate = new, self._path_rate
+        self.turn_rate = self._path_rate
+        # the least rate of one sign over the last STEADY_WINDOWS windows (0 if the sign
+        # changed) turns the chord on by the half window's time: the chord turns for
+        # a window plus the arc at a bend, and for as long as the turn lasts on a curve
+        rates = self._rates
+        rates.append((s, self._path_rate))
+        while rates and rates[0][0] < s - STEADY_WINDOWS * win:
+            rates.popleft()
+        lo, hi = min(r for _, r in rates), max(r for _, r in rates)
+        steady = lo if lo > 0.0 else hi if hi < 0.0 else 0.0
+        steady = min(max(steady, -MAX_TURN_RATE), MAX_TURN_RATE)
+        speed = max(math.hypot(float(self.x[2]), float(self.x[3])), self._hold_below())
+        self.heading = wrap(new + steady * 0.5 * win / speed)
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

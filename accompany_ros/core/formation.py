@@ -52,6 +52,10 @@ CHECK_STEP = 0.25
 #: the person is walking above this speed (m/s); a standing person keeps the formation
 WALKING = 0.2
 OTHER = {"left": "right", "right": "left"}
+#: slack (m) of the exact reach test in :func:`near_reach` against rounding in :func:`blocked`
+REACH_SLACK = 1e-6
+#: up to this many obstacles the reach test runs on plain floats (numpy's call overhead wins above)
+SCALAR_ROWS = 8
 
 
 def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstacles: NDArray[np.float64],
@@ -68,6 +72,31 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     near = a + u[:, :, None] * ab
     d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
     return np.any(d < clearance, axis=1)
+
+
+def near_reach(obstacles: NDArray[np.float64], x: float, y: float, reach: float) -> NDArray[np.float64]:
+    """The obstacle discs whose edge comes within ``reach`` (+ REACH_SLACK) of (x, y).
+
+    A cheap exact pre-filter for :func:`blocked`: every segment it tests lies inside a
+    disc round the person, so a disc outside that disc plus the clearance can flip no
+    result, and leaving it out (or skipping the test when none is left) changes nothing."""
+    n = len(obstacles)
+    if n == 0:
+        return obstacles
+    lim = reach + REACH_SLACK
+    if n <= SCALAR_ROWS:
+        keep = [i for i, (ox, oy, r) in enumerate(obstacles.tolist()) if math.hypot(ox - x, oy - y) - r < lim]
+        return obstacles if len(keep) == n else obstacles[keep]
+    return obstacles[np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2] < lim]
+
+
+def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
+    """Where :func:`accompany.predict`'s constant-turn walk is after ``t`` seconds."""
+    if abs(person.w) > 1e-6:
+        th = person.th + person.w * t
+        return (person.x + speed / person.w * (math.sin(th) - math.sin(person.th)),
+                person.y - speed / person.w * (math.cos(th) - math.cos(person.th)))
+    return person.x + speed * t * math.cos(person.th), person.y + speed * t * math.sin(person.th)
 
 
 def choose_side(side: str, in_tandem: bool, own_blocked_for: float, other_free_for: float,
@@ -115,13 +144,26 @@ class Formation:
     def _slot_blocked(self, person: PersonState, robot: Pose, side: str,
                       obstacles: NDArray[np.float64]) -> tuple[bool, bool]:
         """(blocked anywhere over the lookahead, blocked where the slot is now)."""
-        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
+        speed = math.hypot(person.vx, person.vy)
+        horizon = self.p.lookahead if speed > WALKING else 0.0
+        clearance = self.robot_radius + self.p.margin
+        # every tested segment lies in one of two discs: the predicted walk (samples up to
+        # the horizon, each no farther along the arc than half of it from the arc's
+        # midpoint) with the slot rho_d beside it; and round the person, the robot's way
+        # to the slot now. An obstacle outside both (plus the clearance) flips nothing.
+        half = 0.5 * horizon
+        mx, my = _walk_point(person, speed, half)
+        near = near_reach(obstacles, mx, my, speed * (half + 1e-9) + self.rho_d + clearance)
+        around = near_reach(obstacles, person.x, person.y,
+                            max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance)
+        if len(near) == 0 and len(around) == 0:
+            return False, False
         ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
         # the robot has to get to the slot too: from behind a doorway the person has just
         # walked through, the slot beyond it is free but out of reach
         starts = np.vstack([ppath, [[robot.x, robot.y]]])
         ends = np.vstack([slots, slots[:1]])
-        b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
+        b = blocked(starts, ends, obstacles, clearance)
         return bool(np.any(b)), bool(b[0])
 
     def _between(self, person: PersonState, blend: float) -> Pose:

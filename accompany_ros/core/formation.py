@@ -52,10 +52,8 @@ CHECK_STEP = 0.25
 #: the person is walking above this speed (m/s); a standing person keeps the formation
 WALKING = 0.2
 OTHER = {"left": "right", "right": "left"}
-#: slack (m) of the exact reach test in :func:`near_reach` against rounding in :func:`blocked`
+#: slack (m) of the exact reach test (:meth:`Formation._may_block`) against rounding in :func:`blocked`
 REACH_SLACK = 1e-6
-#: up to this many obstacles the reach test runs on plain floats (numpy's call overhead wins above)
-SCALAR_ROWS = 8
 
 
 def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstacles: NDArray[np.float64],
@@ -74,20 +72,10 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     return np.any(d < clearance, axis=1)
 
 
-def near_reach(obstacles: NDArray[np.float64], x: float, y: float, reach: float) -> NDArray[np.float64]:
-    """The obstacle discs whose edge comes within ``reach`` (+ REACH_SLACK) of (x, y).
-
-    A cheap exact pre-filter for :func:`blocked`: every segment it tests lies inside a
-    disc round the person, so a disc outside that disc plus the clearance can flip no
-    result, and leaving it out (or skipping the test when none is left) changes nothing."""
-    n = len(obstacles)
-    if n == 0:
-        return obstacles
+def any_within(rows: list[list[float]], x: float, y: float, reach: float) -> bool:
+    """Whether any obstacle disc (x, y, r) has its edge within ``reach`` (+ REACH_SLACK) of (x, y)."""
     lim = reach + REACH_SLACK
-    if n <= SCALAR_ROWS:
-        keep = [i for i, (ox, oy, r) in enumerate(obstacles.tolist()) if math.hypot(ox - x, oy - y) - r < lim]
-        return obstacles if len(keep) == n else obstacles[keep]
-    return obstacles[np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2] < lim]
+    return any(math.hypot(ox - x, oy - y) - r < lim for ox, oy, r in rows)
 
 
 def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
@@ -144,27 +132,33 @@ class Formation:
     def _slot_blocked(self, person: PersonState, robot: Pose, side: str,
                       obstacles: NDArray[np.float64]) -> tuple[bool, bool]:
         """(blocked anywhere over the lookahead, blocked where the slot is now)."""
-        speed = math.hypot(person.vx, person.vy)
-        horizon = self.p.lookahead if speed > WALKING else 0.0
-        clearance = self.robot_radius + self.p.margin
-        # every tested segment lies in one of two discs: the predicted walk (samples up to
-        # the horizon, each no farther along the arc than half of it from the arc's
-        # midpoint) with the slot rho_d beside it; and round the person, the robot's way
-        # to the slot now. An obstacle outside both (plus the clearance) flips nothing.
-        half = 0.5 * horizon
-        mx, my = _walk_point(person, speed, half)
-        near = near_reach(obstacles, mx, my, speed * (half + 1e-9) + self.rho_d + clearance)
-        around = near_reach(obstacles, person.x, person.y,
-                            max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance)
-        if len(near) == 0 and len(around) == 0:
-            return False, False
+        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
         ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
         # the robot has to get to the slot too: from behind a doorway the person has just
         # walked through, the slot beyond it is free but out of reach
         starts = np.vstack([ppath, [[robot.x, robot.y]]])
         ends = np.vstack([slots, slots[:1]])
-        b = blocked(starts, ends, obstacles, clearance)
+        b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
         return bool(np.any(b)), bool(b[0])
+
+    def _may_block(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> bool:
+        """False when no obstacle can block the slot on either side (:meth:`_slot_blocked`
+        would say so for both): an exact pre-filter that spares the prediction.
+
+        Every segment the slot check tests lies in one of two discs: the predicted walk
+        (samples up to the horizon, each no farther along the arc than half of it from
+        the arc's midpoint) with the slot rho_d beside it; and round the person, the
+        robot's way to the slot now. An obstacle outside both plus the clearance (and
+        REACH_SLACK for rounding) flips no result."""
+        if len(obstacles) == 0:
+            return False
+        speed = math.hypot(person.vx, person.vy)
+        half = 0.5 * (self.p.lookahead if speed > WALKING else 0.0)
+        clearance = self.robot_radius + self.p.margin
+        rows = obstacles.tolist()
+        mx, my = _walk_point(person, speed, half)
+        return any_within(rows, mx, my, speed * (half + 1e-9) + self.rho_d + clearance) or any_within(
+            rows, person.x, person.y, max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance)
 
     def _between(self, person: PersonState, blend: float) -> Pose:
         """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
@@ -214,14 +208,16 @@ class Formation:
                 break
         pts.append((robot.x, robot.y))
         path = np.array(pts)
-        a, b = path[:-1], path[1:]
-        keep = np.ones(len(obstacles), dtype=bool)
-        d = np.full(len(obstacles), np.inf)
-        for (ax, ay), (bx, by) in zip(a, b, strict=True):
-            ex, ey = bx - ax, by - ay
-            den = max(ex * ex + ey * ey, 1e-12)
-            u = np.clip(((obstacles[:, 0] - ax) * ex + (obstacles[:, 1] - ay) * ey) / den, 0.0, 1.0)
-            d = np.minimum(d, np.hypot(obstacles[:, 0] - ax - u * ex, obstacles[:, 1] - ay - u * ey))
+        # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
+        # element-wise arithmetic as one segment at a time
+        a = path[:-1]
+        ax, ay = a[:, :1], a[:, 1:]
+        e = path[1:] - a
+        ex, ey = e[:, :1], e[:, 1:]
+        den = np.maximum(ex * ex + ey * ey, 1e-12)
+        ox, oy = obstacles[None, :, 0], obstacles[None, :, 1]
+        u = np.clip(((ox - ax) * ex + (oy - ay) * ey) / den, 0.0, 1.0)
+        d = np.hypot(ox - ax - u * ex, oy - ay - u * ey).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 
@@ -233,8 +229,11 @@ class Formation:
             self.trail.append((person.x, person.y))
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
-        own, own_now = self._slot_blocked(person, robot, self.side, obstacles)
-        other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)[0]
+        if self._may_block(person, robot, obstacles):
+            own, own_now = self._slot_blocked(person, robot, self.side, obstacles)
+            other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)[0]
+        else:
+            own = own_now = other = False
         # "blocked for long" counts where the slot is now, not the lookahead: a post ahead
         # blocks the lookahead for seconds before the pair reaches it
         self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) \

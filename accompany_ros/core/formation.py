@@ -65,11 +65,12 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     a = person_xy[:, None, :]
     ab = (slot_xy - person_xy)[:, None, :]
     c = obstacles[None, :, :2]
-    den = np.maximum(np.sum(ab * ab, axis=2), 1e-12)
-    u = np.clip(np.sum((c - a) * ab, axis=2) / den, 0.0, 1.0)
+    # ndarray methods and minimum/maximum for clip: the same reductions, less call overhead
+    den = np.maximum((ab * ab).sum(axis=2), 1e-12)
+    u = np.minimum(np.maximum(((c - a) * ab).sum(axis=2) / den, 0.0), 1.0)
     near = a + u[:, :, None] * ab
     d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
-    return np.any(d < clearance, axis=1)
+    return (d < clearance).any(axis=1)
 
 
 def any_within(rows: list[list[float]], x: float, y: float, reach: float) -> bool:
@@ -129,20 +130,25 @@ class Formation:
         self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
         self.t_prev: float | None = None
 
-    def _slot_blocked(self, person: PersonState, robot: Pose, side: str,
-                      obstacles: NDArray[np.float64]) -> tuple[bool, bool]:
-        """(blocked anywhere over the lookahead, blocked where the slot is now)."""
+    def _slots_blocked(self, person: PersonState, robot: Pose,
+                       obstacles: NDArray[np.float64]) -> tuple[bool, bool, bool]:
+        """(own slot blocked anywhere over the lookahead, own slot blocked where it is now,
+        the other side's slot blocked anywhere over the lookahead); both sides in one
+        :func:`blocked` call."""
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
-        ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
+        ppath, own = predict(person, self.side, self.rho_d, horizon, CHECK_STEP)
+        other = predict(person, OTHER[self.side], self.rho_d, horizon, CHECK_STEP)[1]
         # the robot has to get to the slot too: from behind a doorway the person has just
         # walked through, the slot beyond it is free but out of reach
-        starts = np.vstack([ppath, [[robot.x, robot.y]]])
-        ends = np.vstack([slots, slots[:1]])
+        here = [[robot.x, robot.y]]
+        starts = np.vstack([ppath, here, ppath, here])
+        ends = np.vstack([own, own[:1], other, other[:1]])
         b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
-        return bool(np.any(b)), bool(b[0])
+        n = len(ppath) + 1
+        return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
 
     def _may_block(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> bool:
-        """False when no obstacle can block the slot on either side (:meth:`_slot_blocked`
+        """False when no obstacle can block the slot on either side (:meth:`_slots_blocked`
         would say so for both): an exact pre-filter that spares the prediction.
 
         Every segment the slot check tests lies in one of two discs: the predicted walk
@@ -230,8 +236,7 @@ class Formation:
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
         if self._may_block(person, robot, obstacles):
-            own, own_now = self._slot_blocked(person, robot, self.side, obstacles)
-            other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)[0]
+            own, own_now, other = self._slots_blocked(person, robot, obstacles)
         else:
             own = own_now = other = False
         # "blocked for long" counts where the slot is now, not the lookahead: a post ahead

@@ -5,6 +5,11 @@ feeds it odometry and a VICON-frame person pose at ``--rate`` from this process.
 pose, the latency is the time until the next ``cmd_vel`` arrives here: the timer phase
 (uniform over one control period, as the loop is not input-triggered) plus compute plus
 two DDS hops. The controller's own compute time per step comes from its diagnostics.
+
+Each pose goes out at a uniformly random point of its send period (mean rate ``--rate``):
+sent on a strict schedule at the control rate, the poses kept one fixed phase against the
+controller's timer for the whole run, so the p50 was that start-up phase (anywhere from
+about 0 to one control period from run to run, the same code) and not the latency.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from accompany_ros.core.params import config_dir
 from accompany_ros.nodes.common import RELIABLE_QOS, sec_to_stamp
 
 WARMUP = 2.0  # s of inputs before measuring
+PHASE_SEED = 0  # the send phases' random stream (see the module docstring)
 
 
 def measure(rate: float, duration: float) -> dict[str, Any]:
@@ -62,6 +68,7 @@ def measure(rate: float, duration: float) -> dict[str, Any]:
         end = time.monotonic() + 15.0
         while node.count_subscribers("human/pose") == 0 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
+        rng = np.random.default_rng(PHASE_SEED)
         t0 = time.monotonic()
         k = 0
         while time.monotonic() - t0 < WARMUP + duration:
@@ -82,7 +89,7 @@ def measure(rate: float, duration: float) -> dict[str, Any]:
             if time.monotonic() - t0 > WARMUP:
                 sent.append(time.perf_counter())
             k += 1
-            target = t0 + k / rate
+            target = t0 + (k + float(rng.uniform())) / rate
             while (left := target - time.monotonic()) > 0:
                 ex.spin_once(timeout_sec=left)
         end = time.monotonic() + 0.2

@@ -74,8 +74,12 @@ class DiffDriveBase:
         self.v += clamp(a * (v_t - self.v), -p.a_max * dt, p.a_max * dt)
         self.w += clamp(a * (w_t - self.w), -p.dw_max * dt, p.dw_max * dt)
         v, w = self.v, self.w
+        exact = not self.slip and self.wheel_bias == (0.0, 0.0)
+        if exact and self.odom == self.pose:  # the same integration from the same pose: once
+            self.pose = self.odom = integrate_unicycle(self.pose, v, w, dt)
+            return self.pose
         self.odom = integrate_unicycle(self.odom, v, w, dt)
-        if self.slip or self.wheel_bias != (0.0, 0.0):
+        if not exact:
             pr, pl = self.wheel_rates(v, w)
             pr = pr * (1.0 - self.slip) * (1.0 + self.wheel_bias[0])
             pl = pl * (1.0 - self.slip) * (1.0 + self.wheel_bias[1])

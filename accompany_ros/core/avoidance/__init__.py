@@ -42,6 +42,8 @@ def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -
 
 #: discs smaller than this are points of a wall (sampled or seen by a laser), m
 POINT_RADIUS = 0.05
+#: up to this many rows a plain-float test beats a numpy one
+FEW_ROWS = 16
 
 
 def condense_points(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
@@ -49,6 +51,8 @@ def condense_points(robot: Pose, obstacles: NDArray[np.float64], robot_radius: f
     nearest one and the nearest one ahead on the robot's heading (within the robot's
     width plus 0.3 m). Each term sums over obstacles, so a wall sampled every 0.2 m would
     otherwise push as hard as dozens of posts, and harder the finer it is sampled."""
+    if len(obstacles) <= FEW_ROWS and all(r >= POINT_RADIUS for _, _, r in obstacles.tolist()):
+        return obstacles  # a few posts, no wall point: as below, without numpy's call overhead
     pts = obstacles[:, 2] < POINT_RADIUS
     if not pts.any():
         return obstacles

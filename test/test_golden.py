@@ -37,7 +37,7 @@ log. It was written from the code before the step was optimised by::
 Rewrite it only for a change that is MEANT to change results, and say so in the commit.
 The fast tier checks the figure-8 runs and the first FAST_PLACEMENTS placements; the
 rest (20 placements x 4 methods, about a minute) carry the ``slow`` marker; so do the
-default-config Table 4 placements from FAST_PLACEMENTS on.
+default-config Table 4 placements from DEFAULT_FAST_PLACEMENTS on.
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ TOLERANCE = 1e-9
 PLACEMENTS = 20
 FAST_PLACEMENTS = 3
 DEFAULT_PLACEMENTS = 5
+DEFAULT_FAST_PLACEMENTS = 1
 SEED = 1
 
 Log = NDArray[np.float64]
@@ -160,7 +161,8 @@ def _names() -> list[object]:
     out: list[object] = []
     for which, (_, runs) in SETS.items():
         for name in runs():
-            slow = name.startswith("table4_") and int(name[-2:]) >= FAST_PLACEMENTS
+            fast = FAST_PLACEMENTS if which == "off" else DEFAULT_FAST_PLACEMENTS
+            slow = name.startswith("table4_") and int(name[-2:]) >= fast
             out.append(pytest.param(which, name, marks=pytest.mark.slow, id=f"{which}-{name}") if slow
                        else pytest.param(which, name, id=f"{which}-{name}"))
     return out

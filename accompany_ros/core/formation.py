@@ -52,8 +52,10 @@ CHECK_STEP = 0.25
 #: the person is walking above this speed (m/s); a standing person keeps the formation
 WALKING = 0.2
 OTHER = {"left": "right", "right": "left"}
-#: slack (m) of the exact reach test (:meth:`Formation._may_block`) against rounding in :func:`blocked`
+#: slack (m) of the exact reach test (:meth:`Formation._in_reach`) against rounding in :func:`blocked`
 REACH_SLACK = 1e-6
+#: up to this many obstacles the reach test runs on plain floats (numpy's call overhead wins above)
+FEW_ROWS = 16
 
 
 def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstacles: NDArray[np.float64],
@@ -71,12 +73,6 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     near = a + u[:, :, None] * ab
     d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
     return (d < clearance).any(axis=1)
-
-
-def any_within(rows: list[list[float]], x: float, y: float, reach: float) -> bool:
-    """Whether any obstacle disc (x, y, r) has its edge within ``reach`` (+ REACH_SLACK) of (x, y)."""
-    lim = reach + REACH_SLACK
-    return any(math.hypot(ox - x, oy - y) - r < lim for ox, oy, r in rows)
 
 
 def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
@@ -147,24 +143,32 @@ class Formation:
         n = len(ppath) + 1
         return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
 
-    def _may_block(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> bool:
-        """False when no obstacle can block the slot on either side (:meth:`_slots_blocked`
-        would say so for both): an exact pre-filter that spares the prediction.
+    def _in_reach(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The obstacles that can block the slot on either side (an exact pre-filter:
+        :meth:`_slots_blocked` says the same with only these, and with none needs no
+        prediction).
 
         Every segment the slot check tests lies in one of two discs: the predicted walk
         (samples up to the horizon, each no farther along the arc than half of it from
         the arc's midpoint) with the slot rho_d beside it; and round the person, the
         robot's way to the slot now. An obstacle outside both plus the clearance (and
         REACH_SLACK for rounding) flips no result."""
-        if len(obstacles) == 0:
-            return False
+        n = len(obstacles)
+        if n == 0:
+            return obstacles
         speed = math.hypot(person.vx, person.vy)
         half = 0.5 * (self.p.lookahead if speed > WALKING else 0.0)
-        clearance = self.robot_radius + self.p.margin
-        rows = obstacles.tolist()
+        clearance = self.robot_radius + self.p.margin + REACH_SLACK
         mx, my = _walk_point(person, speed, half)
-        return any_within(rows, mx, my, speed * (half + 1e-9) + self.rho_d + clearance) or any_within(
-            rows, person.x, person.y, max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance)
+        walk = speed * (half + 1e-9) + self.rho_d + clearance
+        here = max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance
+        px, py = person.x, person.y
+        if n <= FEW_ROWS:
+            keep = [i for i, (ox, oy, r) in enumerate(obstacles.tolist())
+                    if math.hypot(ox - mx, oy - my) - r < walk or math.hypot(ox - px, oy - py) - r < here]
+            return obstacles if len(keep) == n else obstacles[keep]
+        x, y, r = obstacles[:, 0], obstacles[:, 1], obstacles[:, 2]
+        return obstacles[(np.hypot(x - mx, y - my) - r < walk) | (np.hypot(x - px, y - py) - r < here)]
 
     def _between(self, person: PersonState, blend: float) -> Pose:
         """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
@@ -235,8 +239,9 @@ class Formation:
             self.trail.append((person.x, person.y))
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
-        if self._may_block(person, robot, obstacles):
-            own, own_now, other = self._slots_blocked(person, robot, obstacles)
+        near = self._in_reach(person, robot, obstacles)
+        if len(near):
+            own, own_now, other = self._slots_blocked(person, robot, near)
         else:
             own = own_now = other = False
         # "blocked for long" counts where the slot is now, not the lookahead: a post ahead

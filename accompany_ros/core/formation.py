@@ -52,6 +52,10 @@ CHECK_STEP = 0.25
 #: the person is walking above this speed (m/s); a standing person keeps the formation
 WALKING = 0.2
 OTHER = {"left": "right", "right": "left"}
+#: slack (m) of the exact reach test (:meth:`Formation._in_reach`) against rounding in :func:`blocked`
+REACH_SLACK = 1e-6
+#: up to this many obstacles the reach test runs on plain floats (numpy's call overhead wins above)
+FEW_ROWS = 16
 
 
 def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstacles: NDArray[np.float64],
@@ -63,11 +67,21 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     a = person_xy[:, None, :]
     ab = (slot_xy - person_xy)[:, None, :]
     c = obstacles[None, :, :2]
-    den = np.maximum(np.sum(ab * ab, axis=2), 1e-12)
-    u = np.clip(np.sum((c - a) * ab, axis=2) / den, 0.0, 1.0)
+    # ndarray methods and minimum/maximum for clip: the same reductions, less call overhead
+    den = np.maximum((ab * ab).sum(axis=2), 1e-12)
+    u = np.minimum(np.maximum(((c - a) * ab).sum(axis=2) / den, 0.0), 1.0)
     near = a + u[:, :, None] * ab
     d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
-    return np.any(d < clearance, axis=1)
+    return (d < clearance).any(axis=1)
+
+
+def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
+    """Where :func:`accompany.predict`'s constant-turn walk is after ``t`` seconds."""
+    if abs(person.w) > 1e-6:
+        th = person.th + person.w * t
+        return (person.x + speed / person.w * (math.sin(th) - math.sin(person.th)),
+                person.y - speed / person.w * (math.cos(th) - math.cos(person.th)))
+    return person.x + speed * t * math.cos(person.th), person.y + speed * t * math.sin(person.th)
 
 
 def choose_side(side: str, in_tandem: bool, own_blocked_for: float, other_free_for: float,
@@ -112,17 +126,49 @@ class Formation:
         self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
         self.t_prev: float | None = None
 
-    def _slot_blocked(self, person: PersonState, robot: Pose, side: str,
-                      obstacles: NDArray[np.float64]) -> tuple[bool, bool]:
-        """(blocked anywhere over the lookahead, blocked where the slot is now)."""
+    def _slots_blocked(self, person: PersonState, robot: Pose,
+                       obstacles: NDArray[np.float64]) -> tuple[bool, bool, bool]:
+        """(own slot blocked anywhere over the lookahead, own slot blocked where it is now,
+        the other side's slot blocked anywhere over the lookahead); both sides in one
+        :func:`blocked` call."""
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
-        ppath, slots = predict(person, side, self.rho_d, horizon, CHECK_STEP)
+        ppath, own = predict(person, self.side, self.rho_d, horizon, CHECK_STEP)
+        other = predict(person, OTHER[self.side], self.rho_d, horizon, CHECK_STEP)[1]
         # the robot has to get to the slot too: from behind a doorway the person has just
         # walked through, the slot beyond it is free but out of reach
-        starts = np.vstack([ppath, [[robot.x, robot.y]]])
-        ends = np.vstack([slots, slots[:1]])
+        here = [[robot.x, robot.y]]
+        starts = np.vstack([ppath, here, ppath, here])
+        ends = np.vstack([own, own[:1], other, other[:1]])
         b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
-        return bool(np.any(b)), bool(b[0])
+        n = len(ppath) + 1
+        return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
+
+    def _in_reach(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The obstacles that can block the slot on either side (an exact pre-filter:
+        :meth:`_slots_blocked` says the same with only these, and with none needs no
+        prediction).
+
+        Every segment the slot check tests lies in one of two discs: the predicted walk
+        (samples up to the horizon, each no farther along the arc than half of it from
+        the arc's midpoint) with the slot rho_d beside it; and round the person, the
+        robot's way to the slot now. An obstacle outside both plus the clearance (and
+        REACH_SLACK for rounding) flips no result."""
+        n = len(obstacles)
+        if n == 0:
+            return obstacles
+        speed = math.hypot(person.vx, person.vy)
+        half = 0.5 * (self.p.lookahead if speed > WALKING else 0.0)
+        clearance = self.robot_radius + self.p.margin + REACH_SLACK
+        mx, my = _walk_point(person, speed, half)
+        walk = speed * (half + 1e-9) + self.rho_d + clearance
+        here = max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance
+        px, py = person.x, person.y
+        if n <= FEW_ROWS:
+            keep = [i for i, (ox, oy, r) in enumerate(obstacles.tolist())
+                    if math.hypot(ox - mx, oy - my) - r < walk or math.hypot(ox - px, oy - py) - r < here]
+            return obstacles if len(keep) == n else obstacles[keep]
+        x, y, r = obstacles[:, 0], obstacles[:, 1], obstacles[:, 2]
+        return obstacles[(np.hypot(x - mx, y - my) - r < walk) | (np.hypot(x - px, y - py) - r < here)]
 
     def _between(self, person: PersonState, blend: float) -> Pose:
         """The target ``blend`` of the way from behind (0) to beside (1), on a polar path
@@ -172,14 +218,16 @@ class Formation:
                 break
         pts.append((robot.x, robot.y))
         path = np.array(pts)
-        a, b = path[:-1], path[1:]
-        keep = np.ones(len(obstacles), dtype=bool)
-        d = np.full(len(obstacles), np.inf)
-        for (ax, ay), (bx, by) in zip(a, b, strict=True):
-            ex, ey = bx - ax, by - ay
-            den = max(ex * ex + ey * ey, 1e-12)
-            u = np.clip(((obstacles[:, 0] - ax) * ex + (obstacles[:, 1] - ay) * ey) / den, 0.0, 1.0)
-            d = np.minimum(d, np.hypot(obstacles[:, 0] - ax - u * ex, obstacles[:, 1] - ay - u * ey))
+        # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
+        # element-wise arithmetic as one segment at a time
+        a = path[:-1]
+        ax, ay = a[:, :1], a[:, 1:]
+        e = path[1:] - a
+        ex, ey = e[:, :1], e[:, 1:]
+        den = np.maximum(ex * ex + ey * ey, 1e-12)
+        ox, oy = obstacles[None, :, 0], obstacles[None, :, 1]
+        u = np.clip(((ox - ax) * ex + (oy - ay) * ey) / den, 0.0, 1.0)
+        d = np.hypot(ox - ax - u * ex, oy - ay - u * ey).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 
@@ -191,8 +239,11 @@ class Formation:
             self.trail.append((person.x, person.y))
         if not p.enabled:
             return FormationTarget(beside, beside_vel, False, False, self.side)
-        own, own_now = self._slot_blocked(person, robot, self.side, obstacles)
-        other = self._slot_blocked(person, robot, OTHER[self.side], obstacles)[0]
+        near = self._in_reach(person, robot, obstacles)
+        if len(near):
+            own, own_now, other = self._slots_blocked(person, robot, near)
+        else:
+            own = own_now = other = False
         # "blocked for long" counts where the slot is now, not the lookahead: a post ahead
         # blocks the lookahead for seconds before the pair reaches it
         self.own_blocked_since = (self.own_blocked_since if self.own_blocked_since is not None else t) \

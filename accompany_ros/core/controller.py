@@ -27,7 +27,7 @@ from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import wrap
-from accompany_ros.core.inner_loop import InnerLoop
+from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig
 
@@ -46,6 +46,15 @@ SIDE_SWITCH_RANGE = 2.0
 SIDE_SWITCH_TURN = math.pi / 2.0
 #: ... and not within this long after the avoidance term acted, s (Table 4's return time)
 SIDE_SWITCH_QUIET = 5.0
+#: the person walks (their path is a line the robot must not cross in front of them)
+#: above this speed, m/s (sim.person.WALKING)
+PATH_WALKING = 0.3
+#: ahead of a walking person, the robot takes the side of their path it is on once it is
+#: this far across the path line from its own side, m (hysteresis about the line) ...
+PATH_SWITCH_Y = 0.15
+#: ... or, nearer the line, the side it is heading for once its heading points this much
+#: across the path (|sin beta|)
+PATH_SWITCH_HEADING = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,7 +140,7 @@ class AccompanyController:
                 self.admittance.reset(robot, vel, xd, xd_vel)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
-            out = self.inner.step(dt, robot, ref, ref_vel)
+            out = self.inner.step(dt, robot, ref, ref_vel, math.hypot(xd_vel[0], xd_vel[1]) < HOLD_SPEED)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "pid":
             out = pid_follow(self.inner, dt, robot, xd, xd_vel)
@@ -171,16 +180,18 @@ class AccompanyController:
         old side, and the robot drove through the person to get there.
         """
         cfg = self.cfg
-        rho, alpha, _ = zeta(robot, person)
+        rho, alpha, beta = zeta(robot, person)
         if abs(rho - cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA:
             self.engaged, self._side_heading = True, person.th
             return
         if not self.engaged or self.formation.forced:  # a forced formation is the formation rule's
             return
+        if t - self._t_avoided < SIDE_SWITCH_QUIET or rho > SIDE_SWITCH_RANGE:
+            return
         other = "right" if self.side == "left" else "left"
-        if abs(wrap(alpha - alpha_desired(other))) > SIDE_SWITCH_ALPHA or rho > SIDE_SWITCH_RANGE or \
-                abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN or \
-                t - self._t_avoided < SIDE_SWITCH_QUIET:
+        turned_about = abs(wrap(alpha - alpha_desired(other))) <= SIDE_SWITCH_ALPHA and \
+            abs(wrap(person.th - self._side_heading)) >= SIDE_SWITCH_TURN
+        if not turned_about and not self._in_path_other_side(rho, alpha, beta, person, other):
             return
         self.formation.side = other
         self._side_heading = person.th
@@ -188,6 +199,18 @@ class AccompanyController:
         # change it swung round with the person's turn toward the old side's pose
         self.admittance.initialised = False
         self.bd.reset()
+
+    @staticmethod
+    def _in_path_other_side(rho: float, alpha: float, beta: float, person: PersonState, other: str) -> bool:
+        """Ahead of a walking person and across their path toward ``other``: going back
+        to its side would cross in front of them (see :meth:`_update_side`)."""
+        if math.hypot(person.vx, person.vy) <= PATH_WALKING or math.cos(alpha) <= 0.0:
+            return False
+        toward = math.copysign(1.0, alpha_desired(other))
+        across = rho * math.sin(alpha) * toward  # > 0: on the other side of the path line
+        if across > PATH_SWITCH_Y:
+            return True
+        return across > -PATH_SWITCH_Y and math.sin(beta) * toward > PATH_SWITCH_HEADING
 
     def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg

@@ -11,12 +11,22 @@ left":
 
 The derivatives are finite differences passed through a first-order low-pass with time
 constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 Hz).
-A target less than HOLD_RADIUS behind the robot while the reference stands still (a
-person who has stopped, the robot or the estimate overshooting the stop) is held rather
-than steered to: with no reverse allowed (v_min = 0) the PD would turn the robot round
-and drive a loop; it only aligns its heading (sigma, when enabled). A standing
-reference further behind is reached by turning on the spot to face it (v is 0 while
-e_x < 0) and driving straight to it, then turning on the spot to the person's heading.
+
+A standing reference (speed below HOLD_SPEED: a person who stands, shuffles or has just
+stopped) is not tracked by the PD: with no reverse allowed (v_min = 0) a PD arc to a
+target beside or behind the robot drives a loop round the person, and a target held
+at any distance parks the robot out of the comfort band while the person shuffles
+away. Instead the robot *holds* while it is within HOLD_ALONG of the reference along
+the reference's heading and HOLD_ACROSS across it (the reference's cross axis is the
+person's radial direction, so HOLD_ACROSS bounds the rho error and HOLD_ALONG the
+alpha error: rho stays within sqrt((rho_d + HOLD_ACROSS)^2 + HOLD_ALONG^2) < 1.2 m at
+rho_d = 1 m); holding, it turns to the reference's heading (the person's way) and
+creeps forward (never back) to a target ahead. Outside that box it *goes*: turns on
+the spot to face the target (v = 0 while it is more than FACE_TOL off the heading),
+drives straight there at most at STAND_SPEED, braking at STAND_DECEL so that it
+arrives without overshooting (v <= sqrt(2 STAND_DECEL d)), and holds again once
+within ARRIVE (hysteresis: a shuffling person does not start a new manoeuvre every
+few centimetres).
 
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
@@ -33,17 +43,22 @@ from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import InnerLoopParams
 
-#: below this reference speed a target just behind the robot is held, not driven to, m/s
+#: below this reference speed the reference counts as standing, m/s
 HOLD_SPEED = 0.2
-#: "just behind": within this distance, m. Held, a robot that overshot a stop beside the
-#: person stays in the comfort band (rho <= sqrt(1 + 0.5^2) = 1.12 m at rho_d = 1 m);
-#: further behind, it turns on the spot toward the target and drives straight to it (a
-#: PD arc drove a loop round the person; at 0.15 m the robot turned round after every
-#: short stop and had to turn back when the person walked on)
-HOLD_RADIUS = 0.5
-#: a standing target further than HOLD_RADIUS is driven to once it is within this of
-#: the robot's heading, rad; until then the robot turns on the spot
+#: a standing reference is held within this of it along its heading, m ...
+HOLD_ALONG = 0.4
+#: ... and this across it (the person's radial direction), m
+HOLD_ACROSS = 0.12
+#: going to a standing reference ends within this of it, m
+ARRIVE = 0.05
+#: a standing target is driven to once it is within this of the robot's heading, rad;
+#: until then the robot turns on the spot
 FACE_TOL = 0.5
+#: fastest approach to a standing reference, m/s (a walking pace next to a standing person)
+STAND_SPEED = 1.0
+#: braking that the approach to a standing reference plans with, m/s^2 (half the
+#: limiter's a_max: the base lags the command)
+STAND_DECEL = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,8 +81,14 @@ class InnerLoop:
     def reset(self) -> None:
         self._prev: tuple[float, float] | None = None
         self._de = (0.0, 0.0)
+        self._going = False  # driving to a standing reference (see the module docstring)
 
-    def step(self, dt: float, robot: Pose, ref: Pose, ref_vel: tuple[float, float, float]) -> InnerOutput:
+    def step(self, dt: float, robot: Pose, ref: Pose, ref_vel: tuple[float, float, float],
+             standing: bool | None = None) -> InnerOutput:
+        """One step toward ``ref`` moving at ``ref_vel``. ``standing`` says whether the
+        person stands (default: the reference's own speed below HOLD_SPEED); a filtered
+        reference (admittance) starts at the robot's velocity, so its own speed says
+        nothing about the person while it catches up."""
         p = self.p
         e_x, e_y = to_body(ref.x - robot.x, ref.y - robot.y, robot.th)
         if self._prev is None or dt <= 0.0:
@@ -85,21 +106,31 @@ class InnerLoop:
         sigma = p.kpth * wrap(ref.th - robot.th) if sigma_on else 0.0
         v = p.kpv * e_x + p.kdv * de_x
         w = p.kpw * e_y + p.kdw * de_y + sigma
-        standing = math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED
-        dist, bearing = math.hypot(e_x, e_y), math.atan2(e_y, e_x)
-        if standing and e_x < 0.0 and dist < HOLD_RADIUS:
-            # a target a little behind a standing reference: a robot that may not
-            # reverse would turn round and drive a loop to reach it; hold and turn on
-            # the spot to the reference's heading (the person's way)
-            w = p.kpth * wrap(ref.th - robot.th) if self.heading_compensation else 0.0
-        elif standing and dist >= HOLD_RADIUS and abs(bearing) > FACE_TOL:
-            # further away and not ahead (the robot overshot a person who stopped, or
-            # the person turned): turn on the spot to face it, then drive straight to
-            # it. Holding parked the robot up to 1 m past its place; the PD's arc
-            # drove a loop and parked it facing backwards
-            v, w = 0.0, p.kpw * bearing
-            return InnerOutput(v, w, e_x, e_y, sigma_on)
+        if standing is None:
+            standing = math.hypot(ref_vel[0], ref_vel[1]) < HOLD_SPEED
+        if standing:
+            return self._standing(robot, ref, e_x, e_y, sigma_on)
+        self._going = False
         if p.feedforward:
             v += ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
             w += ref_vel[2]
         return InnerOutput(v, w, e_x, e_y, sigma_on)
+
+    def _standing(self, robot: Pose, ref: Pose, e_x: float, e_y: float, sigma_on: bool) -> InnerOutput:
+        """Hold or go to a standing reference (see the module docstring)."""
+        p = self.p
+        dist = math.hypot(e_x, e_y)
+        along, across = to_body(robot.x - ref.x, robot.y - ref.y, ref.th)
+        if self._going and dist < ARRIVE:
+            self._going = False
+        elif not self._going and (abs(along) > HOLD_ALONG or abs(across) > HOLD_ACROSS):
+            self._going = True
+        cap = min(STAND_SPEED, math.sqrt(2.0 * STAND_DECEL * dist))
+        if not self._going:
+            # hold: face the person's way; creep forward to a target ahead, never back
+            w = p.kpth * wrap(ref.th - robot.th) if self.heading_compensation else 0.0
+            return InnerOutput(min(max(p.kpv * e_x, 0.0), cap), w, e_x, e_y, sigma_on)
+        bearing = math.atan2(e_y, e_x)
+        if abs(bearing) > FACE_TOL:  # turn on the spot to face it
+            return InnerOutput(0.0, p.kpw * bearing, e_x, e_y, sigma_on)
+        return InnerOutput(min(p.kpv * e_x, cap), p.kpw * bearing, e_x, e_y, sigma_on)

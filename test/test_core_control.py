@@ -156,3 +156,33 @@ def test_a_robot_past_a_standing_target_holds_or_turns_on_the_spot_never_loops()
     loop.reset()  # facing it: drive straight there
     out = loop.step(0.01, Pose(1.5, 0.0, math.pi), Pose(0.0, 0.0, 0.0), standing)
     assert out.v > 0.5 and abs(out.w) < 0.1, out
+
+
+def test_standing_reference_hold_box_then_turn_drive_turn_without_overshoot() -> None:
+    """A standing person's reference: held within HOLD_ACROSS across its heading (the
+    rho error), gone to beyond it: turn on the spot, drive straight at most STAND_SPEED
+    braking to arrive, then turn to the person's way; never backwards, no overshoot."""
+    from accompany_ros.core.inner_loop import ARRIVE, HOLD_ACROSS, STAND_SPEED
+
+    standing = (0.0, 0.0, 0.0)
+    ref = Pose(0.0, 0.0, 0.0)
+    loop = InnerLoop(InnerLoopParams())
+    out = loop.step(0.01, Pose(0.0, HOLD_ACROSS - 0.02, 0.0), ref, standing)
+    assert out.v == 0.0 and abs(out.w) < 1e-9  # inside the box: hold, already facing their way
+    loop.reset()
+    out = loop.step(0.01, Pose(0.0, HOLD_ACROSS + 0.03, 0.0), ref, standing)
+    assert out.v == 0.0 and out.w < -0.5  # across the box: turn on the spot toward it
+    # a unicycle with the velocity box, from 0.3 m across and 0.3 m behind
+    x, y, th, dt = 0.3, 0.3, 0.0, 0.01
+    loop.reset()
+    dists, vs = [], []
+    for _ in range(1000):
+        out = loop.step(dt, Pose(x, y, th), ref, standing)
+        v, w = min(max(out.v, 0.0), 2.0), min(max(out.w, -2.0), 2.0)
+        x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+        dists.append(math.hypot(x, y))
+        vs.append(v)
+    assert math.hypot(x, y) < ARRIVE + 0.01 and abs(math.atan2(math.sin(th), math.cos(th))) < 0.05
+    assert max(vs) <= STAND_SPEED + 1e-9
+    driving = np.array(vs) > 0.0
+    assert np.all(np.diff(np.array(dists)[driving]) <= 1e-6)  # it closes in while it drives

@@ -75,6 +75,27 @@ def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_s
     assert fresh.side == "right"
 
 
+def test_side_changes_ahead_of_a_walking_person_across_their_path_never_behind_them() -> None:
+    """The crossing rule: a robot in the way of a walking person, on the far side of
+    their path line (or heading there), takes that side; behind the person, or with
+    the person standing, it keeps its side (going round their back crosses nothing)."""
+    cfg = tables.default_config()
+
+    def after(robot: Pose, person: PersonState) -> str:
+        ctrl = AccompanyController(cfg)
+        _engage(ctrl, PersonState(0.0, 0.0, 0.0))
+        ctrl.step(0.01, robot, (0.0, 0.0), person)
+        return ctrl.side
+
+    walking_north = PersonState(0.0, 0.0, math.pi / 2, 0.0, 1.0)  # turned left, toward the robot
+    assert after(Pose(-0.3, 0.8, math.pi), walking_north) == "left"  # ahead, on the left of the path
+    assert after(Pose(0.3, 0.8, 0.0), walking_north) == "right"  # ahead, across the line: right
+    assert after(Pose(0.05, 0.8, 0.0), walking_north) == "right"  # in the path, driving to the right
+    assert after(Pose(0.05, 0.8, math.pi / 2), walking_north) == "left"  # in the path, heading along it
+    assert after(Pose(0.2, -0.8, 0.0), walking_north) == "left"  # behind them: round their back
+    assert after(Pose(0.3, 0.8, 0.0), PersonState(0.0, 0.0, math.pi / 2)) == "left"  # standing
+
+
 SCRIPTS: dict[str, list[list[Any]]] = {
     "stand": [["walk", 6.0, 1.0], ["stand", 20.0]],
     "turn_about": [["walk", 8.0, 1.0], ["stand", 1.0], ["turn", math.pi], ["walk", 8.0, 1.0]],
@@ -138,6 +159,44 @@ def test_stop_and_go_five_times(sensing: str) -> None:
     log, m = _scripted("stop_and_go", sensing)
     assert m.t_uc == 0.0
     assert np.min(_rho(log)) >= INTIMATE
+
+
+#: a walker faster than the robot (v_max 2 m/s): accompanied at 1 m/s, 8 s at 2.5 m/s, 1 m/s again
+FAST_WALK: list[list[Any]] = [["walk", 4.0, 1.0], ["walk", 8.0, 2.5], ["walk", 10.0, 1.0]]
+
+
+def _outpaced_time(log: Any, v_max: float, rho_d: float) -> float:
+    """The kinematic lower bound on the out-of-band time of a robot that was beside the
+    person (at its slot) when they became faster than it: at best it drives at v_max
+    on the slot's line, so it falls behind by D(t) = integral of (v_person - v_max)^+
+    (caught up at v_max - v_person once the person is slower), and it is out of the band
+    while D exceeds the band's reach behind the slot, sqrt(1.2^2 - rho_d^2)."""
+    dt = np.diff(log.t, append=log.t[-1])
+    speed = np.hypot(*np.gradient(log.person[:, :2], log.t, axis=0).T)
+    gap = np.zeros(len(speed))
+    for i in range(1, len(speed)):
+        gap[i] = max(gap[i - 1] + (speed[i - 1] - v_max) * dt[i - 1], 0.0)
+    return float(np.sum(dt[gap > math.sqrt(COMFORT_BAND[1] ** 2 - rho_d**2)]))
+
+
+@pytest.mark.parametrize("sensing", ["truth", "vicon", "amfitrack"])
+def test_a_walker_faster_than_the_robot_is_out_of_band_only_as_long_as_physics_demands(sensing: str) -> None:
+    sc = Scenario.from_dict({"name": "fast", "duration": 1e6, "side": "left",
+                             "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": FAST_WALK},
+                             "robot": {"start_relative": [0.0, 1.0, 0.0]}})
+    cfg = tables.default_config()
+    log = run_sensing(sc, cfg, sensing, seed=1, sensor=SensorParams(noise=0.03))
+    bound = _outpaced_time(log, cfg.limits.v_max, cfg.rho_d)
+    assert bound > 5.0  # the walk does outpace the robot
+    t_uc = log.metrics().t_uc
+    # the robot drives flat out behind them (sensing adds its latency to the bound) ...
+    assert bound <= t_uc <= bound + (0.25 if sensing == "truth" else 1.0)
+    rho = _rho(log)
+    out = np.flatnonzero((rho < COMFORT_BAND[0]) | (rho > COMFORT_BAND[1]))
+    # ... out once, behind them, and after catching up it stays beside: no overshoot
+    assert np.all(np.diff(out) == 1)
+    assert np.min(rho) >= COMFORT_BAND[0] + 0.2
+    assert _in_band_after(log, float(log.t[out[-1]]) + 0.01)
 
 
 def test_bench_walks_missing_data_is_one_line_and_exit_2(tmp_path: Any) -> None:

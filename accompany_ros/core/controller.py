@@ -157,10 +157,23 @@ class AccompanyController:
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
-        """The turn-about side rule (the blocked-side rule and tandem are in
-        :mod:`accompany_ros.core.formation`, which owns the side).
+        """The turn-about and crossing side rules (the blocked-side rule and tandem are
+        in :mod:`accompany_ros.core.formation`, which owns the side).
 
-        A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
+        Crossing rule: the robot never crosses in front of a walking person (faster
+        than PATH_WALKING) to get back to its side. Ahead of them (alpha within pi/2 of
+        their walking direction) and more than PATH_SWITCH_Y across their path line on
+        the other side, or nearer the line but heading for the other side
+        (|sin beta| > PATH_SWITCH_HEADING), it takes the other side: a person who turns
+        toward the robot's side, or walks on from a stand toward it, has put the robot
+        in their way, and the way out that does not cut across them is the side it is
+        on or driving to. The +-PATH_SWITCH_Y band about the line and the heading
+        condition are the hysteresis; behind the person the robot goes round their back
+        to its own side instead (no crossing in front). Both rules need the robot to
+        have been accompanying, no forced formation, SIDE_SWITCH_RANGE and
+        SIDE_SWITCH_QUIET (below).
+
+        Turn-about rule: a robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
         desired pose) and then, after the person's walking direction has turned by more
         than SIDE_SWITCH_TURN since, finds itself beside them on the other side (within
         SIDE_SWITCH_ALPHA of that side's alpha_d and SIDE_SWITCH_RANGE), takes that side:

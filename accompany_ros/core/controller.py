@@ -133,6 +133,9 @@ class AccompanyController:
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
         ref, sigma = xd, False
+        # the person stands: judged on their own speed, not the target's (the slot on the
+        # inside of a turn walked at 1 m/s nearly stands still)
+        standing = math.hypot(person.vx, person.vy) < HOLD_SPEED
         if cfg.method == "admittance":
             if first or not self.admittance.initialised:
                 v, w = robot_vel
@@ -140,10 +143,10 @@ class AccompanyController:
                 self.admittance.reset(robot, vel, xd, xd_vel)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
-            out = self.inner.step(dt, robot, ref, ref_vel, math.hypot(xd_vel[0], xd_vel[1]) < HOLD_SPEED)
+            out = self.inner.step(dt, robot, ref, ref_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "pid":
-            out = pid_follow(self.inner, dt, robot, xd, xd_vel)
+            out = pid_follow(self.inner, dt, robot, xd, xd_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "vsm":
             v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)

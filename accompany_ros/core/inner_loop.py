@@ -43,7 +43,7 @@ from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import InnerLoopParams
 
-#: below this reference speed the reference counts as standing, m/s
+#: below this speed the person (by default: the reference) counts as standing, m/s
 HOLD_SPEED = 0.2
 #: a standing reference is held within this of it along its heading, m ...
 HOLD_ALONG = 0.4
@@ -86,9 +86,11 @@ class InnerLoop:
     def step(self, dt: float, robot: Pose, ref: Pose, ref_vel: tuple[float, float, float],
              standing: bool | None = None) -> InnerOutput:
         """One step toward ``ref`` moving at ``ref_vel``. ``standing`` says whether the
-        person stands (default: the reference's own speed below HOLD_SPEED); a filtered
-        reference (admittance) starts at the robot's velocity, so its own speed says
-        nothing about the person while it catches up."""
+        person stands (default: the reference's own speed below HOLD_SPEED). The
+        controller passes the person's own speed: a filtered reference (admittance)
+        starts at the robot's velocity, and the slot on the inside of a turn nearly
+        stands still while the person walks, so the target's speed says nothing about
+        whether the person stands."""
         p = self.p
         e_x, e_y = to_body(ref.x - robot.x, ref.y - robot.y, robot.th)
         if self._prev is None or dt <= 0.0:

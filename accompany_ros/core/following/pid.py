@@ -12,5 +12,7 @@ from accompany_ros.core.accompany import Pose
 from accompany_ros.core.inner_loop import InnerLoop, InnerOutput
 
 
-def pid_follow(inner: InnerLoop, dt: float, robot: Pose, xd: Pose, xd_vel: tuple[float, float, float]) -> InnerOutput:
-    return inner.step(dt, robot, xd, xd_vel)
+def pid_follow(inner: InnerLoop, dt: float, robot: Pose, xd: Pose, xd_vel: tuple[float, float, float],
+               standing: bool | None = None) -> InnerOutput:
+    """``standing``: the person stands (see :meth:`InnerLoop.step`)."""
+    return inner.step(dt, robot, xd, xd_vel, standing)

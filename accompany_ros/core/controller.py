@@ -27,7 +27,7 @@ from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import wrap
-from accompany_ros.core.inner_loop import InnerLoop
+from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig
 
@@ -46,6 +46,15 @@ SIDE_SWITCH_RANGE = 2.0
 SIDE_SWITCH_TURN = math.pi / 2.0
 #: ... and not within this long after the avoidance term acted, s (Table 4's return time)
 SIDE_SWITCH_QUIET = 5.0
+#: the person walks (their path is a line the robot must not cross in front of them)
+#: above this speed, m/s (sim.person.WALKING)
+PATH_WALKING = 0.3
+#: ahead of a walking person, the robot takes the side of their path it is on once it is
+#: this far across the path line from its own side, m (hysteresis about the line) ...
+PATH_SWITCH_Y = 0.15
+#: ... or, nearer the line, the side it is heading for once its heading points this much
+#: across the path (|sin beta|)
+PATH_SWITCH_HEADING = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,6 +133,9 @@ class AccompanyController:
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
         ref, sigma = xd, False
+        # the person stands: judged on their own speed, not the target's (the slot on the
+        # inside of a turn walked at 1 m/s nearly stands still)
+        standing = math.hypot(person.vx, person.vy) < HOLD_SPEED
         if cfg.method == "admittance":
             if first or not self.admittance.initialised:
                 v, w = robot_vel
@@ -131,10 +143,10 @@ class AccompanyController:
                 self.admittance.reset(robot, vel, xd, xd_vel)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
-            out = self.inner.step(dt, robot, ref, ref_vel)
+            out = self.inner.step(dt, robot, ref, ref_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "pid":
-            out = pid_follow(self.inner, dt, robot, xd, xd_vel)
+            out = pid_follow(self.inner, dt, robot, xd, xd_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "vsm":
             v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)
@@ -148,10 +160,23 @@ class AccompanyController:
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
-        """The turn-about side rule (the blocked-side rule and tandem are in
-        :mod:`accompany_ros.core.formation`, which owns the side).
+        """The turn-about and crossing side rules (the blocked-side rule and tandem are
+        in :mod:`accompany_ros.core.formation`, which owns the side).
 
-        A robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
+        Crossing rule: the robot never crosses in front of a walking person (faster
+        than PATH_WALKING) to get back to its side. Ahead of them (alpha within pi/2 of
+        their walking direction) and more than PATH_SWITCH_Y across their path line on
+        the other side, or nearer the line but heading for the other side
+        (|sin beta| > PATH_SWITCH_HEADING), it takes the other side: a person who turns
+        toward the robot's side, or walks on from a stand toward it, has put the robot
+        in their way, and the way out that does not cut across them is the side it is
+        on or driving to. The +-PATH_SWITCH_Y band about the line and the heading
+        condition are the hysteresis; behind the person the robot goes round their back
+        to its own side instead (no crossing in front). Both rules need the robot to
+        have been accompanying, no forced formation, SIDE_SWITCH_RANGE and
+        SIDE_SWITCH_QUIET (below).
+
+        Turn-about rule: a robot that has been accompanying (within ENGAGED_RHO and ENGAGED_ALPHA of its
         desired pose) and then, after the person's walking direction has turned by more
         than SIDE_SWITCH_TURN since, finds itself beside them on the other side (within
         SIDE_SWITCH_ALPHA of that side's alpha_d and SIDE_SWITCH_RANGE), takes that side:
@@ -171,16 +196,18 @@ class AccompanyController:
         old side, and the robot drove through the person to get there.
         """
         cfg = self.cfg
-        rho, alpha, _ = zeta(robot, person)
+        rho, alpha, beta = zeta(robot, person)
         if abs(rho - cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA:
             self.engaged, self._side_heading = True, person.th
             return
         if not self.engaged or self.formation.forced:  # a forced formation is the formation rule's
             return
+        if t - self._t_avoided < SIDE_SWITCH_QUIET or rho > SIDE_SWITCH_RANGE:
+            return
         other = "right" if self.side == "left" else "left"
-        if abs(wrap(alpha - alpha_desired(other))) > SIDE_SWITCH_ALPHA or rho > SIDE_SWITCH_RANGE or \
-                abs(wrap(person.th - self._side_heading)) < SIDE_SWITCH_TURN or \
-                t - self._t_avoided < SIDE_SWITCH_QUIET:
+        turned_about = abs(wrap(alpha - alpha_desired(other))) <= SIDE_SWITCH_ALPHA and \
+            abs(wrap(person.th - self._side_heading)) >= SIDE_SWITCH_TURN
+        if not turned_about and not self._in_path_other_side(rho, alpha, beta, person, other):
             return
         self.formation.side = other
         self._side_heading = person.th
@@ -188,6 +215,18 @@ class AccompanyController:
         # change it swung round with the person's turn toward the old side's pose
         self.admittance.initialised = False
         self.bd.reset()
+
+    @staticmethod
+    def _in_path_other_side(rho: float, alpha: float, beta: float, person: PersonState, other: str) -> bool:
+        """Ahead of a walking person and across their path toward ``other``: going back
+        to its side would cross in front of them (see :meth:`_update_side`)."""
+        if math.hypot(person.vx, person.vy) <= PATH_WALKING or math.cos(alpha) <= 0.0:
+            return False
+        toward = math.copysign(1.0, alpha_desired(other))
+        across = rho * math.sin(alpha) * toward  # > 0: on the other side of the path line
+        if across > PATH_SWITCH_Y:
+            return True
+        return across > -PATH_SWITCH_Y and math.sin(beta) * toward > PATH_SWITCH_HEADING
 
     def _avoidance(self, robot: Pose, obstacles: NDArray[np.float64], person: PersonState) -> tuple[float, float]:
         cfg = self.cfg

@@ -77,6 +77,14 @@ controller:
       side_after: 3.0  # s, own slot blocked this long (other side free) -> change side
       tandem_distance: 1.0  # m, distance behind the person along their trail in tandem
       shift_time: 2.5  # s, time the target takes from beside to behind and back
+    give_way:  # stepping out of a walker's way (accompany_ros/core/giveway.py)
+      enabled: true  # step out of the way of a walker predicted to walk into the robot
+      horizon: 2.5  # s, a walker counts when contact is predicted within this time
+      margin: 0.15  # m, free space kept from a walker's path beyond contact
+      min_speed: 0.3  # m/s, slower movers are not walkers
+      speed: 1.0  # m/s, top speed of the step aside
+      reverse_speed: 0.5  # m/s, top reverse speed while giving way (0 = never reverse)
+      hold: 0.5  # s, keep giving way this long after the walker is no longer on a collision course
     safety:  # the safety limiter after the control law (runtime/safety.py); safety.* and limits.* are read-only at run time
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)
       person_min: 0.45  # m, hard minimum robot-person distance, centre to centre

@@ -26,6 +26,7 @@ from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
+from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
@@ -61,6 +62,8 @@ class ControlOutput:
     avoiding: bool
     forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
     side: str = "left"  # the side the robot walks on now
+    yielding: bool = False  # giving way to a walker (core/giveway.py): may reverse, see reverse_limit
+    reverse_limit: float | None = None  # the v_min the limiters apply to this command (None: limits.v_min)
 
 
 class AccompanyController:
@@ -73,6 +76,7 @@ class AccompanyController:
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
+        self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
         self.t_prev: float | None = None
         self.engaged = False
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
@@ -92,6 +96,7 @@ class AccompanyController:
         self.inner.reset()
         self.limiter.prev = None
         self.bd.reset()
+        self.give_way.reset()
         self.formation.reset(self.side)  # the robot is still where it was
 
     def step(
@@ -101,10 +106,13 @@ class AccompanyController:
         robot_vel: tuple[float, float],
         person: PersonState,
         obstacles: NDArray[np.float64] = NO_OBSTACLES,
+        movers: NDArray[np.float64] | None = None,
     ) -> ControlOutput:
         """Compute the command at time ``t`` from the latest robot and person state.
 
-        ``robot_vel`` is the measured (v, w) of the base; obstacles are rows (x, y, r).
+        ``robot_vel`` is the measured (v, w) of the base; obstacles are rows (x, y, r);
+        ``movers`` the tracked bystanders, rows (x, y, vx, vy, r), for the give-way rule
+        (they are among the obstacles too, as discs).
         """
         cfg = self.cfg
         dt = 1.0 / cfg.rate_hz if self.t_prev is None else t - self.t_prev
@@ -115,6 +123,7 @@ class AccompanyController:
         target = self.formation.update(t, person, robot, obstacles, desired_pose(person, side, cfg.rho_d),
                                        desired_velocity(person, side, cfg.rho_d))
         xd, xd_vel = target.pose, target.velocity
+        give_way = self.give_way.step(t, robot, robot_vel[0], person, xd, movers, obstacles)
         obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
         # in tandem the target is on the person's own trail, where they could walk: moved
@@ -142,10 +151,16 @@ class AccompanyController:
             raise ValueError(f"unknown method {cfg.method!r}")
         if first:
             self.limiter.reset(*robot_vel)
-        v, w = self.limiter(v0 + dv, w0 + dw, dt)
-        if dv != 0.0 or dw != 0.0:
+        reverse = None
+        if give_way is not None:  # a walker is on a collision course: their way first
+            v0, w0, dv, dw = give_way[0], give_way[1], 0.0, 0.0
+            reverse = -cfg.give_way.reverse_speed
+        self.formation.give_way(t, give_way is not None)
+        v, w = self.limiter(v0 + dv, w0 + dw, dt, reverse)
+        if dv != 0.0 or dw != 0.0 or give_way is not None:
             self._t_avoided = t
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0 or give_way is not None,
+                             target.forced or give_way is not None, self.side, give_way is not None, reverse)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
         """The turn-about side rule (the blocked-side rule and tandem are in

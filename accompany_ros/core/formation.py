@@ -183,6 +183,14 @@ class Formation:
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 
+    def give_way(self, t: float, active: bool) -> None:
+        """The controller is giving way to a walker (:mod:`accompany_ros.core.giveway`):
+        forced from then on, and the way back beside after it counts as after tandem."""
+        if active:
+            self.forced, self.t_beside = True, None
+        elif self.forced and self.t_beside is None and not self.tandem:
+            self.t_beside = t
+
     def update(self, t: float, person: PersonState, robot: Pose, obstacles: NDArray[np.float64],
                beside: Pose, beside_vel: tuple[float, float, float]) -> FormationTarget:
         """The target for this step; ``beside`` is X_d on the current side, ``beside_vel`` its rate."""

@@ -27,11 +27,12 @@ class Limiter:
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
         self.prev = (v, w)
 
-    def __call__(self, v: float, w: float, dt: float) -> tuple[float, float]:
+    def __call__(self, v: float, w: float, dt: float, v_min: float | None = None) -> tuple[float, float]:
+        """``v_min`` replaces ``limits.v_min`` for this command (giving way may reverse)."""
         p = self.p
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
-        v = clamp(v, p.v_min, p.v_max)
+        v = clamp(v, p.v_min if v_min is None else v_min, p.v_max)
         w = clamp(w, -p.w_max, p.w_max)
         if self.accel and self.prev is not None and dt > 0.0:
             pv, pw = self.prev

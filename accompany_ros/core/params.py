@@ -158,6 +158,20 @@ class FormationParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class GiveWayParams:
+    """Giving way to a walker on a collision course (core/giveway.py)."""
+
+    enabled: bool = param(True, "step out of the way of a walker predicted to walk into the robot")
+    horizon: float = param(2.5, "a walker counts when contact is predicted within this time", "s", 0.0, 10.0)
+    margin: float = param(0.15, "free space kept from a walker's path beyond contact", "m", 0.0, 2.0)
+    min_speed: float = param(0.3, "slower movers are not walkers", "m/s", 0.0, 5.0)
+    speed: float = param(1.0, "top speed of the step aside", "m/s", 0.0, 5.0)
+    reverse_speed: float = param(0.5, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
+    hold: float = param(0.5, "keep giving way this long after the walker is no longer on a collision course", "s",
+                        0.0, 10.0)
+
+
+@dataclasses.dataclass(frozen=True)
 class ControllerConfig:
     """Everything the accompanying controller needs."""
 
@@ -180,6 +194,7 @@ class ControllerConfig:
     apf: APFParams = dataclasses.field(default_factory=APFParams)
     vsm_avoid: VSMAvoidParams = dataclasses.field(default_factory=VSMAvoidParams)
     formation: FormationParams = dataclasses.field(default_factory=FormationParams)
+    give_way: GiveWayParams = dataclasses.field(default_factory=GiveWayParams)
 
     def check(self) -> None:
         """Consistency rules that involve more than one field."""

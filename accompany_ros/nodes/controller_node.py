@@ -318,7 +318,7 @@ class ControllerNode(Node):
         centres = np.empty((len(xy), 3))
         centres[:, :2], centres[:, 2] = xy, self.cfg.obstacle_radius
         self.centres = centres
-        self._update_obstacles()
+        self.pipe.set_obstacles(self.centres, msg.stamp)
 
     def _on_scan(self, msg: LaserScan) -> None:
         """Walls as point sets, small clusters as tracked discs, the person left out
@@ -327,9 +327,6 @@ class ControllerNode(Node):
                                    msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
         if reason is not None:
             self._reject(reason, "scan", counted=True)
-
-    def _update_obstacles(self) -> None:
-        self.pipe.set_obstacles(self.centres)
 
     # --- control loop -------------------------------------------------------------
     def _tick(self) -> None:

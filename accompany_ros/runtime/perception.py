@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
+from accompany_ros.core.giveway import closest_approach
 from accompany_ros.core.params import param
 
 Array = NDArray[np.float64]
@@ -54,6 +55,10 @@ FLAT_SAGITTA = 0.08
 MIN_TRACK_POINTS = 3
 #: a track is a mover after this many consecutive updates faster than moving_speed
 MOVING_HITS = 3
+#: discs smaller than this are wall points, never tracked (m; as avoidance.POINT_RADIUS)
+POINT_RADIUS = 0.05
+#: detector discs tracked per update, nearest first
+MAX_TRACKED = 32
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,6 +167,21 @@ class ScanPerception:
         self.stamp = stamp
         return None
 
+    def track(self, stamp: float, discs: Array, robot: Pose | None = None) -> None:
+        """Track obstacle discs (x, y, r) from a detector instead of a scan (centres, e.g. a
+        PoseArray): the same constant-velocity tracks, so movers get a velocity; wall
+        points (radius under POINT_RADIUS) are not tracked, and of the rest only the
+        MAX_TRACKED nearest the robot (bounded work per update)."""
+        d = np.asarray(discs, dtype=float).reshape(-1, 3)
+        d = d[d[:, 2] >= POINT_RADIUS]
+        if robot is not None and len(d) > MAX_TRACKED:
+            near = np.argsort(np.hypot(d[:, 0] - robot.x, d[:, 1] - robot.y) - d[:, 2])[:MAX_TRACKED]
+            d = d[np.sort(near)]
+        if self.stamp is not None and stamp < self.stamp:
+            return
+        self._track(stamp, [(x, y, r) for x, y, r in d.tolist()])
+        self.stamp = stamp
+
     def _track(self, stamp: float, discs: list[tuple[float, float, float]]) -> None:
         p = self.p
         live = [t for t in self.tracks if stamp - t.t_last <= p.max_age]
@@ -197,12 +217,20 @@ class ScanPerception:
         """Obstacle discs (x, y, r) in odom at ``now``: nothing once the last scan is older than max_age."""
         if self.stamp is None or now - self.stamp > self.p.max_age:
             return np.zeros((0, 3))
-        movers = self._movers(now)
-        if not movers:
+        m = self.movers(now)
+        if not len(m):
             return self.static
-        m = np.array([(t.x + t.vx * (now - t.t_last), t.y + t.vy * (now - t.t_last), t.vx, t.vy, t.r) for t in movers])
         return np.vstack([self.static, m[:, [0, 1, 4]],
                           predicted_discs(m, robot, v, robot_radius, self.p.predict_horizon)])
+
+    def movers(self, now: float) -> Array:
+        """The tracked movers at ``now``, rows (x, y, vx, vy, r), positions predicted to
+        ``now``; none once the last scan is older than max_age."""
+        if self.stamp is None or now - self.stamp > self.p.max_age:
+            return np.zeros((0, 5))
+        rows = [(t.x + t.vx * (now - t.t_last), t.y + t.vy * (now - t.t_last), t.vx, t.vy, t.r)
+                for t in self._movers(now)]
+        return np.array(rows, dtype=float).reshape(-1, 5)
 
 
 def _round(cx: Array, cy: Array, robot: Pose) -> tuple[float, float, float] | None:
@@ -236,11 +264,6 @@ def predicted_discs(movers: Array, robot: Pose, v: float, robot_radius: float, h
     m = np.asarray(movers, dtype=float).reshape(-1, 5)
     if len(m) == 0 or horizon <= 0.0:
         return np.zeros((0, 3))
-    ux, uy = v * math.cos(robot.th), v * math.sin(robot.th)
-    rx, ry = m[:, 0] - robot.x, m[:, 1] - robot.y
-    wx, wy = m[:, 2] - ux, m[:, 3] - uy
-    ww = np.maximum(wx * wx + wy * wy, 1e-9)
-    tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
-    miss = np.hypot(rx + wx * tc, ry + wy * tc)
+    tc, miss = closest_approach(m, robot, v, horizon)
     hit = (tc > 0.0) & (miss < m[:, 4] + robot_radius + PREDICT_MARGIN)
     return np.column_stack([m[hit, 0] + m[hit, 2] * tc[hit], m[hit, 1] + m[hit, 3] * tc[hit], m[hit, 4]])

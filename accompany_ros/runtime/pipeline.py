@@ -93,6 +93,7 @@ class Pipeline:
                  perception: PerceptionParams | None = None) -> None:
         self.cfg = cfg
         self.perception = ScanPerception(perception)
+        self.centre_tracks = ScanPerception(perception)  # tracks of the detector's discs
         self.frames = Frames(frames)
         self.external_pose = external_pose
         self.publish_idle = publish_idle
@@ -246,10 +247,12 @@ class Pipeline:
         self.t_person = stamp
         return None
 
-    def set_obstacles(self, obstacles: NDArray[np.float64]) -> None:
+    def set_obstacles(self, obstacles: NDArray[np.float64], stamp: float | None = None) -> None:
         """Obstacles in odom, rows (x, y, radius); rows with a non-finite or absurd value
         (beyond ``max_coord``, negative radius) are dropped and counted, and at most
-        ``max_obstacles`` are kept, nearest edge first."""
+        ``max_obstacles`` are kept, nearest edge first. With the detection's ``stamp``
+        the discs are also tracked (:meth:`ScanPerception.track`), so people walking by
+        get a velocity for the give-way rule."""
         arr = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         m = self.sup.p.max_coord
         with np.errstate(invalid="ignore"):  # comparisons with NaN are False: non-finite rows go too
@@ -260,6 +263,8 @@ class Pipeline:
             arr = arr[ok]
         self._all_obstacles = arr
         self._select_obstacles()
+        if stamp is not None and math.isfinite(stamp):
+            self.centre_tracks.track(stamp, self.obstacles, self.robot)
 
     def _select_obstacles(self) -> None:
         arr, cap = self._all_obstacles, self.sup.p.max_obstacles
@@ -293,6 +298,10 @@ class Pipeline:
         scan = self.perception.obstacles(now, robot, self.robot_vel[0], self.cfg.robot_radius)
         return self.obstacles if len(scan) == 0 else np.vstack([self.obstacles, scan])
 
+    def movers(self, now: float) -> NDArray[np.float64]:
+        """The tracked movers, rows (x, y, vx, vy, r): the scan's and the detector's."""
+        return np.vstack([self.perception.movers(now), self.centre_tracks.movers(now)])
+
     # --- control step ----------------------------------------------------------------------
     def person(self, now: float) -> PersonState | None:
         return self.estimator.state(now) if self.estimator.initialised else None
@@ -325,6 +334,7 @@ class Pipeline:
             self.estimator.reset()
             self.robot = self.t_odom = self.t_person = None
             self.perception.reset()
+            self.centre_tracks.reset()
             self.reseeds["clock_back"] += 1
         self.last_tick = now
         self._reselect_if_moved()
@@ -347,7 +357,7 @@ class Pipeline:
                 if dec.reset or self._resume:
                     self.safety.start_ramp()
                     self._resume = False
-                out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles)
+                out = self.ctrl.step(now, robot, self.robot_vel, person, obstacles, self.movers(now))
             if out is not None and not (math.isfinite(out.v) and math.isfinite(out.w)):
                 self.rejects["controller_non_finite"] += 1
                 out = None
@@ -362,7 +372,8 @@ class Pipeline:
         if robot is None:
             v, w = self.safety.limit(v, w, dt, braking=out is None)
         else:
-            v, w = self.safety(v, w, dt, robot, person, obstacles, braking=out is None)
+            v, w = self.safety(v, w, dt, robot, person, obstacles, braking=out is None,
+                               v_min=None if out is None else out.reverse_limit)
         self.sup.published(v, w)
         if out is not None:
             self.last_out = out

@@ -137,10 +137,12 @@ class SafetyLimiter:
         w = min(max(w, -w_cap), w_cap)
         self._ramp = None if s >= 1.0 else (t, v0, w0)
         return v, w
-    def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:
-        """The velocity and acceleration limits alone (no robot pose to judge clearance by)."""
+    def limit(self, v: float, w: float, dt: float, braking: bool = False,
+              v_min: float | None = None) -> tuple[float, float]:
+        """The velocity and acceleration limits alone (no robot pose to judge clearance by);
+        ``v_min`` replaces ``limits.v_min`` (the controller giving way may reverse)."""
         if not braking:
-            return self.limiter(*self._soft_start(v, w, dt), dt)
+            return self.limiter(*self._soft_start(v, w, dt), dt, v_min)
         # the stop ramp only lowers |v| and |w|: the raised limits only let it fall faster
         self.limiter.p = self._brake_limits
         try:
@@ -149,7 +151,8 @@ class SafetyLimiter:
             self.limiter.p = self.limits
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
-                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False) -> tuple[float, float]:
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False,
+                 v_min: float | None = None) -> tuple[float, float]:
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
@@ -158,7 +161,7 @@ class SafetyLimiter:
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
-        return self.limit(v, w, dt, braking)
+        return self.limit(v, w, dt, braking, v_min)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
                    obstacles: NDArray[np.float64]) -> float:

@@ -30,7 +30,7 @@ from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.pedestrians import BYSTANDER_RADIUS
-from accompany_ros.sim.places import Places
+from accompany_ros.sim.places import SENSOR_RANGE, Places
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SOURCES, SensorParams, SimWorld, WorldParams
 
@@ -71,10 +71,18 @@ class _Surroundings:
             return self.perception.obstacles(t, robot, v, self.cfg.robot_radius)
         if len(pl.walls) == 0 and pl.static:
             return self.sc.obstacles
-        b = pl.bystanders
-        movers = np.column_stack([b, np.full(len(b), BYSTANDER_RADIUS)])
+        movers = self.movers(t, robot)
         pred = predicted_discs(movers, robot, v, self.cfg.robot_radius, PerceptionParams().predict_horizon)
         return np.vstack([pl.centres(robot), pred])
+
+    def movers(self, t: float, robot: Pose) -> NDArray[np.float64]:
+        """The bystanders the robot tracks, rows (x, y, vx, vy, r): with ``scan``, the
+        perception's tracked movers; with ``centres``, the true ones within the detector's range."""
+        if self.scan_mode:
+            return self.perception.movers(t)
+        b = self.places.bystanders
+        m = np.column_stack([b, np.full(len(b), BYSTANDER_RADIUS)])
+        return m[np.hypot(m[:, 0] - robot.x, m[:, 1] - robot.y) - BYSTANDER_RADIUS <= SENSOR_RANGE]
 
     def bystanders(self) -> NDArray[np.float64] | None:
         """(N, K, 2) bystander positions per sample, NaN where fewer were present."""
@@ -115,10 +123,11 @@ class InProcessRun:
         pose = robot.pose
         self.env.step(t, self.dt if i else 0.0, ps, pose)
         obstacles = self.env.obstacles(t, pose, robot.v, ps)
-        out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles)
+        movers = None if self.env.places.static else self.env.movers(t, pose)
+        out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles, movers)
         v, w = out.v, out.w
         if self.safety is not None:
-            v, w = self.safety(v, w, self.dt, pose, ps, obstacles)
+            v, w = self.safety(v, w, self.dt, pose, ps, obstacles, v_min=out.reverse_limit)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out))
@@ -198,7 +207,7 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
             if (ranges := world.scan()) is not None:
                 pipe.on_scan(t, ranges, -math.pi, spec.angle_increment, 0.05, spec.range_max, t)
         elif not static:
-            pipe.set_obstacles(world.obstacle_centres())
+            pipe.set_obstacles(world.obstacle_centres(), t)
         seen.append(world.places.bystanders[:, :2].copy())
         cmd = pipe.tick(t)
         p = world.person

@@ -1,0 +1,251 @@
+"""Giving way to a walker on a collision course: step aside, stop, or back off.
+
+A bystander who walks into a robot standing still is still a collision: the robot should
+have moved. Avoidance terms steer a moving robot round what is ahead of it; they do
+nothing for a walker coming at a robot that has stopped, or from the side, and a
+replayed (non-reactive) pedestrian never swerves. This rule is about people only
+(movers, rows (x, y, vx, vy, r), slower than ``min_speed`` are not walkers), and it acts
+on their predicted paths, not on any one place:
+
+* **on a collision course**: going on at its current speed and heading, the robot's
+  closest approach to a walker (constant velocity, :func:`closest_approach`) comes
+  within ``keep = r_walker + r_robot + margin`` (centre to centre) within ``horizon``;
+* **way out**: the walker's path is a lane ``keep`` wide on either side of the line
+  through them along their velocity. The robot's way out is the nearest point outside
+  the lane (RELEASE beyond it) straight across the lane from where it is, on either
+  side. A side is refused when the straight move there passes a post, wall point or
+  another walker's predicted lane, or comes within ``person_min + PERSON_MARGIN`` of the
+  accompanied person. Of the sides left the robot takes the one it reaches first
+  (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
+  backward). Already outside the lane it waits where it is (slowing and stopping for a
+  walker crossing ahead). With both sides refused it backs off along the walker's
+  direction, and with that refused too it stops;
+* the side (and forward or backward) is chosen once per walker and kept, like BD's
+  passing side: a side that flips midway walks the robot back into the lane;
+* **release**: the walker has passed (their closest approach to the standing robot is
+  behind them), or neither the robot standing where it is nor its desired pose is in
+  their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
+
+While it acts the controller publishes this command instead of the follower's (the
+formation counts the time as forced, and the way back beside as for tandem); the
+command limiter lets it reverse up to ``reverse_speed`` (the follower never reverses).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.geometry import wrap
+from accompany_ros.core.params import GiveWayParams
+
+Array = NDArray[np.float64]
+
+#: the way out lies this far beyond the lane, and the lane is left only this far out (m):
+#: hysteresis between stepping out and being out
+RELEASE = 0.1
+#: the way out keeps this much more than the safety limiter's minimum from the person (m)
+PERSON_MARGIN = 0.15
+#: free space kept from posts and wall points on the way out (m)
+OBSTACLE_MARGIN = 0.05
+#: proportional gains of the drive to the way out: speed per metre left (1/s), turn rate
+#: per radian of heading error (1/s)
+K_V, K_W = 2.0, 4.0
+#: within this of the way out the robot stands (m)
+ARRIVED = 0.05
+#: a walker within this of where the committed one was predicted is the same walker (m)
+SAME_WALKER = 0.6
+
+
+def closest_approach(movers: Array, robot: Pose, v: float, horizon: float) -> tuple[Array, Array]:
+    """For movers, rows (x, y, vx, vy, ...): the time (s, within [0, horizon]) of each
+    one's closest approach to the robot going on at speed ``v`` along its heading, and
+    the centre distance then (m)."""
+    m = np.asarray(movers, dtype=float)
+    ux, uy = v * math.cos(robot.th), v * math.sin(robot.th)
+    rx, ry = m[:, 0] - robot.x, m[:, 1] - robot.y
+    wx, wy = m[:, 2] - ux, m[:, 3] - uy
+    ww = np.maximum(wx * wx + wy * wy, 1e-9)
+    tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
+    return tc, np.hypot(rx + wx * tc, ry + wy * tc)
+
+
+def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
+    """Distance of points (px, py) to the segment a -> b."""
+    ex, ey = bx - ax, by - ay
+    den = max(ex * ex + ey * ey, 1e-12)
+    u = np.clip(((px - ax) * ex + (py - ay) * ey) / den, 0.0, 1.0)
+    return np.asarray(np.hypot(px - ax - u * ex, py - ay - u * ey))
+
+
+class GiveWay:
+    """The give-way rule's state: the walker and side committed to (see the module docstring)."""
+
+    def __init__(self, p: GiveWayParams, robot_radius: float, person_min: float, w_max: float) -> None:
+        self.p = p
+        self.robot_radius = robot_radius
+        self.person_min = person_min
+        self.w_max = max(w_max, 1e-3)
+        self.reset()
+
+    def reset(self) -> None:
+        self.active = False
+        self._until = -math.inf  # hold: act until then after the threat ended
+        # committed: walker's (x, y, vx, vy, t) when chosen, the side (+1 left of their
+        # direction, -1 right, 0 back off along it, None stop), reverse driving
+        self._walker: tuple[float, float, float, float, float] | None = None
+        self._side: int | None = None
+        self._reverse = self._squeeze = False
+
+    def _walkers(self, movers: Array | None) -> Array:
+        if movers is None or len(movers) == 0:
+            return np.zeros((0, 5))
+        m = np.asarray(movers, dtype=float).reshape(-1, 5)
+        return m[np.hypot(m[:, 2], m[:, 3]) >= self.p.min_speed]
+
+    def step(self, t: float, robot: Pose, v: float, person: PersonState, desired: Pose,
+             movers: Array | None, obstacles: Array) -> tuple[float, float] | None:
+        """The give-way command (v, w) at ``t``, or None when the follower drives."""
+        p = self.p
+        m = self._walkers(movers)
+        if not p.enabled or (len(m) == 0 and not self.active):
+            self.reset()
+            return None
+        keep = m[:, 4] + self.robot_radius + p.margin
+        tc, miss = closest_approach(m, robot, v, p.horizon)
+        threat = (tc > 0.0) & (tc < p.horizon) & (miss < keep)
+        if self.active:
+            # still in the way: the robot standing here, or its desired pose, within the lane
+            tc0, miss0 = closest_approach(m, robot, 0.0, p.horizon)
+            tcd, missd = closest_approach(m, desired, 0.0, p.horizon)
+            threat |= ((tc0 > 0.0) & (miss0 < keep + RELEASE)) | ((tcd > 0.0) & (missd < keep))
+        if threat.any():
+            self._until = t + p.hold
+        elif t > self._until:
+            self.reset()
+            return None
+        self.active = True
+        if threat.any():
+            k = int(np.flatnonzero(threat)[np.argmin(tc[threat])])
+            self._commit(t, robot, person, m, k, keep, obstacles)
+        return self._drive(robot, m, keep)
+
+    def _same(self, t: float, walker: Array) -> bool:
+        if self._walker is None:
+            return False
+        x, y, vx, vy, t0 = self._walker
+        return math.hypot(x + vx * (t - t0) - walker[0], y + vy * (t - t0) - walker[1]) < SAME_WALKER
+
+    def _commit(self, t: float, robot: Pose, person: PersonState, m: Array, k: int, keep: Array,
+                obstacles: Array) -> None:
+        """Choose the side for walker ``k`` unless it is the walker already committed to."""
+        if self._same(t, m[k]):
+            self._walker = (float(m[k, 0]), float(m[k, 1]), float(m[k, 2]), float(m[k, 3]), t)
+            return
+        self._walker = (float(m[k, 0]), float(m[k, 1]), float(m[k, 2]), float(m[k, 3]), t)
+        best: tuple[float, int, bool, bool] | None = None
+        for side, squeeze in ((1, False), (-1, False), (1, True), (-1, True), (0, False)):
+            if best is not None and (squeeze or side == 0):
+                break  # squeezing past, then backing off, only when no side is free
+            for reverse in (False, True) if self.p.reverse_speed > 0.0 else (False,):
+                ep = self._way_out(robot, m, keep, side, squeeze, reverse)
+                if ep is None or not self._free(robot, ep, person, m, k, keep, obstacles, squeeze):
+                    continue
+                cost = self._reach_time(robot, ep, reverse)
+                if best is None or cost < best[0]:
+                    best = (cost, side, reverse, squeeze)
+        self._side, self._reverse, self._squeeze = (None, False, False) if best is None else best[1:]
+
+    def _way_out(self, robot: Pose, m: Array, keep: Array, side: int, squeeze: bool = False,
+                 reverse: bool = False) -> tuple[float, float] | None:
+        """The way out from the committed walker's lane on ``side`` (0: backing off along
+        their direction, a lane width), from where the robot is now; ``squeeze``: the lane
+        at bare contact. The move also drifts along the walker's direction at up to their
+        speed while it crosses the lane (it gains time, and a diagonal move is under way
+        sooner than a turn on the spot)."""
+        if self._walker is None:
+            return None
+        # the committed walker now: the nearest mover to where it was predicted
+        x, y, vx, vy = self._walker[:4]
+        j = int(np.argmin(np.hypot(m[:, 0] - x, m[:, 1] - y))) if len(m) else -1
+        if j >= 0 and math.hypot(m[j, 0] - x, m[j, 1] - y) < SAME_WALKER:
+            x, y, vx, vy = (float(c) for c in m[j, :4])
+            width = float(keep[j])
+        else:
+            width = self.robot_radius + self.p.margin + 0.25
+        if squeeze:
+            width -= self.p.margin
+        s = math.hypot(vx, vy)
+        ux, uy = vx / max(s, 1e-9), vy / max(s, 1e-9)
+        nx, ny = -uy, ux
+        if side == 0:
+            return robot.x + ux * width, robot.y + uy * width
+        off = nx * (robot.x - x) + ny * (robot.y - y)  # the robot's offset left of the walker's line
+        d = side * (width + (0.0 if squeeze else RELEASE)) - off
+        if d * side < 0.0:
+            d = 0.0  # already out on this side: wait here
+        drive = self.p.reverse_speed if reverse else self.p.speed
+        along = abs(d) * min(1.0, s / max(drive, 1e-3))
+        return robot.x + d * nx + along * ux, robot.y + d * ny + along * uy
+
+    def _free(self, robot: Pose, ep: tuple[float, float], person: PersonState, m: Array, k: int,
+              keep: Array, obstacles: Array, squeeze: bool = False) -> bool:
+        """Whether the straight move to ``ep`` keeps clear of posts, the person (by
+        PERSON_MARGIN beyond the intimate zone, none when squeezing) and the other walkers' lanes."""
+        ex, ey = ep
+        if len(obstacles):
+            o = self._static(np.asarray(obstacles, dtype=float), m)
+            d = _segment_distance(robot.x, robot.y, ex, ey, o[:, 0], o[:, 1]) - o[:, 2]
+            if np.any(d < self.robot_radius + OBSTACLE_MARGIN):
+                return False
+        pd = _segment_distance(robot.x, robot.y, ex, ey, np.array([person.x]), np.array([person.y]))
+        if float(pd[0]) < self.person_min + (0.0 if squeeze else PERSON_MARGIN):
+            return False
+        others = np.arange(len(m)) != k
+        if others.any():
+            o = m[others]
+            end = Pose(ex, ey, robot.th)
+            tc, miss = closest_approach(o, end, 0.0, self.p.horizon)
+            if np.any((tc > 0.0) & (miss < keep[others] - (self.p.margin if squeeze else 0.0))):
+                return False
+        return True
+
+    def _static(self, obstacles: Array, m: Array) -> Array:
+        """The obstacle discs that are not walkers: the discs on a walker's path over the
+        horizon (where they are, where they are predicted) are the walker, judged by its lane."""
+        if len(m) == 0 or len(obstacles) == 0:
+            return obstacles
+        walker = np.zeros(len(obstacles), dtype=bool)
+        for x, y, vx, vy, _ in m.tolist():
+            d = _segment_distance(x, y, x + vx * self.p.horizon, y + vy * self.p.horizon, obstacles[:, 0], obstacles[:, 1])
+            walker |= d < SAME_WALKER
+        return obstacles[~walker]
+
+    def _reach_time(self, robot: Pose, ep: tuple[float, float], reverse: bool) -> float:
+        """Time to reach ``ep`` driving forward or backward, turning at w_max first."""
+        dx, dy = ep[0] - robot.x, ep[1] - robot.y
+        dist = math.hypot(dx, dy)
+        if dist < ARRIVED:
+            return 0.0
+        a = math.atan2(dy, dx) - (math.pi if reverse else 0.0)
+        return abs(wrap(a - robot.th)) / self.w_max + dist / max(self.p.reverse_speed if reverse else self.p.speed, 1e-3)
+
+    def _drive(self, robot: Pose, m: Array, keep: Array) -> tuple[float, float]:
+        if self._side is None:
+            return 0.0, 0.0
+        ep = self._way_out(robot, m, keep, self._side, self._squeeze, self._reverse)
+        if ep is None:
+            return 0.0, 0.0
+        dx, dy = ep[0] - robot.x, ep[1] - robot.y
+        dist = math.hypot(dx, dy)
+        if dist < ARRIVED:
+            return 0.0, 0.0
+        a = math.atan2(dy, dx)
+        if self._reverse:
+            err = wrap(a - robot.th - math.pi)
+            return -min(self.p.reverse_speed, K_V * dist) * max(math.cos(err), 0.0), K_W * err
+        err = wrap(a - robot.th)
+        return min(self.p.speed, K_V * dist) * max(math.cos(err), 0.0), K_W * err

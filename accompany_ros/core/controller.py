@@ -26,8 +26,8 @@ from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
-from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.geometry import wrap
+from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig

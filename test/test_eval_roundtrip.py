@@ -43,6 +43,7 @@ def figure8_obstacles() -> Trajectory:
 def _bag(tmp: Path, log: Trajectory, name: str = "bag", **kw: Any) -> Path:
     storage = kw.pop("storage", "mcap")
     compression = kw.pop("compression", None)
+    kw.setdefault("forced", log.forced)
     topics = our_topics(log.t, log.robot, log.person, log.cmd, **kw)
     return write_bag(tmp / name, topics, storage=storage, compression=compression)
 

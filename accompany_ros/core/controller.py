@@ -65,6 +65,13 @@ class ControlOutput:
     yielding: bool = False  # giving way to a walker (core/giveway.py): may reverse, see reverse_limit
     reverse_limit: float | None = None  # the v_min the limiters apply to this command (None: limits.v_min)
 
+    @property
+    def formation(self) -> str:
+        """The formation state as the node publishes it (``~/formation``): ``giving_way``,
+        ``forced`` (tandem or the way back beside) or ``beside``; anything but
+        ``beside`` counts as forced (t_forced)."""
+        return "giving_way" if self.yielding else "forced" if self.forced else "beside"
+
 
 class AccompanyController:
     """Stateful controller; call :meth:`reset` to start over (e.g. after person lost)."""

@@ -31,7 +31,15 @@ from accompany_ros.core.params import ControllerConfig, LimitParams
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate.errors import EvalError
 from accompany_ros.evaluate.heading import walking_direction
-from accompany_ros.evaluate.reader import BagStreams, ObstacleStream, Stream, check_role, read_streams
+from accompany_ros.evaluate.reader import (
+    FORMATION_TYPE,
+    BagStreams,
+    FormationStream,
+    ObstacleStream,
+    Stream,
+    check_role,
+    read_streams,
+)
 from accompany_ros.evaluate.source import READ_ERRORS, Source, _why
 
 Array = NDArray[np.float64]
@@ -46,8 +54,11 @@ GAP_NOTE = 0.5  # s, a longer gap between samples is mentioned
 #: the topics of our graph by role, as a bag records them (absolute: relative node topics
 #: under a namespace are recorded as /ns/odom etc., chosen with --robot-topic & co.). The one
 #: place to change when the nodes' topic names change.
-DEFAULT_TOPICS = {"person": "/human/pose", "robot": "/odom", "cmd": "/cmd_vel", "obstacles": "/obstacles"}
+DEFAULT_TOPICS = {"person": "/human/pose", "robot": "/odom", "cmd": "/cmd_vel", "obstacles": "/obstacles",
+                  "formation": "/controller/formation"}
 DEFAULT_OBSTACLE_TOPIC = DEFAULT_TOPICS["obstacles"]
+#: formation states that are not forced (the controller's ``~/formation``, ControlOutput.formation)
+FREE_FORMATION = "beside"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +67,7 @@ class EvalOptions:
     robot_topic: str = DEFAULT_TOPICS["robot"]
     cmd_topic: str = DEFAULT_TOPICS["cmd"]
     obstacle_topic: str | None = None  # None: /obstacles if the bag has it
+    formation_topic: str = DEFAULT_TOPICS["formation"]  # the controller's formation state, if the bag has it
     side: str = "auto"  # left | right | auto
     rho_d: float = ControllerConfig.rho_d
     robot_radius: float = ControllerConfig.robot_radius
@@ -155,6 +167,12 @@ def _roles(src: Source, opts: EvalOptions) -> dict[str, str]:
             raise EvalError(f"message type {msgtype} of {topic} is unknown (no definition in the bag)")
         if src.topics[topic][1] == 0 and not src.damage:
             raise EvalError(f"no {role} data: topic {topic} has no messages")
+    # the formation state is optional: a bag without it (foreign, or recorded before the
+    # controller published it) reports t_forced as null
+    form = opts.formation_topic
+    if not opts.commands_only and form in src.topics and src.topics[form][0] == FORMATION_TYPE and \
+            (src.cdr or src.register_type(FORMATION_TYPE)):
+        wanted["formation"] = form
     return wanted
 
 
@@ -282,12 +300,33 @@ def _evaluate(res: BagResult, data: BagStreams, opts: EvalOptions) -> None:
     obstacles = _obstacles(data.obstacles, robot, t0, opts, res)
     res.side = side
     res.samples = len(t)
+    forced = _forced(data.formation, t, t0, res)
     m = core.compute(t, r, p, u, side, opts.rho_d, obstacles if len(obstacles) else None, opts.robot_radius,
-                     u_prev=(0.0, 0.0) if opts.start_at_rest else None)
+                     u_prev=(0.0, 0.0) if opts.start_at_rest else None, forced=forced)
     res.metrics = m.to_dict()
+    if forced is None:
+        res.metrics["t_forced"] = None
     if len(obstacles):
         res.verdict = core.trial_verdict(t, r, p, side, opts.rho_d, obstacles, opts.robot_radius)
-    res.series = Trajectory(t - t[0], r, p, u, obstacles, side, opts.rho_d, opts.robot_radius)
+    res.series = Trajectory(t - t[0], r, p, u, obstacles, side, opts.rho_d, opts.robot_radius, forced=forced)
+
+
+def _forced(form: FormationStream | None, t: Array, t0: int, res: BagResult) -> NDArray[np.bool_] | None:
+    """Per sample of ``t`` (s from ``t0``, on the bag's main clock) whether the controller
+    was in a forced formation: its last formation state at or before the sample (none yet:
+    not forced). None without a formation stream."""
+    if form is None or not form.states:
+        if form is not None and form.bad:
+            res.problems.append(f"formation {form.topic}: {form.bad} messages do not decode as Header; t_forced unknown")
+        return None
+    ns = np.asarray(form.stamp_ns if res.time_source == "header" else form.log_ns, dtype=np.int64)
+    ts = (ns - t0).astype(np.float64) * 1e-9
+    order = np.argsort(ts, kind="stable")
+    ts = ts[order]
+    forced = np.array([form.states[i] != FREE_FORMATION for i in order])
+    k = np.searchsorted(ts, t, side="right") - 1
+    out: NDArray[np.bool_] = np.where(k >= 0, forced[np.maximum(k, 0)], False)
+    return out
 
 
 def infer_side(robot: Array, person: Array) -> str:

@@ -23,6 +23,7 @@ COLUMNS = [
     ("V_v", "v_rms.v", "{:.4f}"),
     ("V_w", "v_rms.w", "{:.4f}"),
     ("T_uc s", "t_uc", "{:.2f}"),
+    ("forced s", "t_forced", "{:.2f}"),  # "-": the bag has no formation state
     ("coll", "collisions", "{:.0f}"),
     ("min rho", "min_person_distance", "{:.2f}"),
     ("min clr", "min_obstacle_clearance", "{:.2f}"),

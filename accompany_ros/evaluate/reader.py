@@ -28,6 +28,10 @@ KINDS: dict[str, dict[str, str]] = {
     "cmd": cdr.TWIST_TYPES,
     "obstacles": cdr.OBSTACLE_TYPES,
 }
+#: roles read message by message, not into a Stream: obstacle sets and the formation state
+SIDE_ROLES = ("obstacles", "formation")
+#: the formation state's message type (the controller's ``~/formation``)
+FORMATION_TYPE = "std_msgs/msg/Header"
 ROLE_TYPES_TEXT = {
     "person": "PoseStamped, PoseWithCovarianceStamped or Odometry",
     "robot": "Odometry, PoseStamped or PoseWithCovarianceStamped",
@@ -65,6 +69,17 @@ class ObstacleStream:
     frames: list[str]
     centres: list[Array]
     bad: int = 0  # messages that did not decode as PoseArray
+
+
+@dataclasses.dataclass
+class FormationStream:
+    """The controller's formation state (std_msgs/Header: stamp, frame_id = state name)."""
+
+    topic: str
+    stamp_ns: list[int]
+    log_ns: list[int]
+    states: list[str]
+    bad: int = 0  # messages that did not decode as Header
 
 
 class _Buffer:
@@ -165,6 +180,7 @@ class BagStreams:
     obstacles: ObstacleStream | None
     messages: int  # messages read on the selected topics
     damage: str | None  # truncated/corrupt: what was readable
+    formation: FormationStream | None = None
 
 
 def check_role(src: Source, role: str, topic: str) -> str:
@@ -182,8 +198,10 @@ def read_streams(src: Source, roles: dict[str, str]) -> BagStreams:
     deser = src.deserializer()
     by_topic: dict[str, _Buffer] = {}
     obstacle_topic = roles.get("obstacles")
+    formation_topic = roles.get("formation")
+    form = FormationStream(formation_topic, [], [], []) if formation_topic else None
     for role, topic in roles.items():
-        if role == "obstacles" or topic in by_topic:
+        if role in SIDE_ROLES or topic in by_topic:
             continue
         msgtype = src.topics[topic][0]
         by_topic[topic] = _Buffer(topic, msgtype, KINDS[role][msgtype], deser, src.cdr)
@@ -202,6 +220,16 @@ def read_streams(src: Source, roles: dict[str, str]) -> BagStreams:
                     except READ_ERRORS:
                         obs.bad += 1
                     continue
+                if conn.topic == formation_topic:
+                    assert form is not None
+                    try:
+                        msg = deser(raw, conn.msgtype)
+                        form.stamp_ns.append(int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec))
+                        form.states.append(str(msg.frame_id))
+                        form.log_ns.append(t)
+                    except READ_ERRORS:
+                        form.bad += 1
+                    continue
                 b = bufs[conn.id] = by_topic[conn.topic]
             b.raws.append(raw)
             b.times.append(t)
@@ -216,9 +244,9 @@ def read_streams(src: Source, roles: dict[str, str]) -> BagStreams:
         damage = src.damage
     streams = {}
     for role, topic in roles.items():
-        if role != "obstacles":
+        if role not in SIDE_ROLES:
             streams[role] = by_topic[topic].stream()
-    return BagStreams(streams, obs, n, damage)
+    return BagStreams(streams, obs, n, damage, form)
 
 
 def _add_obstacles(obs: ObstacleStream, msg: Any, log_ns: int) -> None:

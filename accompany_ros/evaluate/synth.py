@@ -76,6 +76,14 @@ class Templates:
         return bytes(self.ts.serialize_cdr(T["geometry_msgs/msg/PoseArray"](hdr, poses), "geometry_msgs/msg/PoseArray"))
 
 
+def formation_messages(ts: Typestore, t_ns: NDArray[np.int64], states: list[str]) -> list[bytes]:
+    """The controller's ``~/formation`` messages: Header, stamp and state name."""
+    T = ts.types
+    return [bytes(ts.serialize_cdr(T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](int(k) // 10**9, int(k) % 10**9),
+                                                            state), "std_msgs/msg/Header"))
+            for k, state in zip(t_ns.tolist(), states, strict=True)]
+
+
 def _stamp(buf: bytearray, ns: int) -> None:
     struct.pack_into("<iI", buf, 4, ns // 10**9, ns % 10**9)
 
@@ -127,8 +135,11 @@ class Topic:
 def our_topics(t: Array, robot: Array, person: Array, cmd: Array, *, person_frame: str = "odom",
                cmd_stamped: bool = False, obstacles: Array | None = None,
                person_t: Array | None = None, robot_t: Array | None = None, t0_ns: int = T0_NS,
-               log_delay_ns: int = 1_000_000, ts: Typestore | None = None) -> list[Topic]:
-    """Our nodes' topics from arrays: person PoseStamped, /odom, /cmd_vel, /obstacles.
+               log_delay_ns: int = 1_000_000, ts: Typestore | None = None,
+               forced: NDArray[np.bool_] | None = None) -> list[Topic]:
+    """Our nodes' topics from arrays: person PoseStamped, /odom, /cmd_vel, /obstacles,
+    and with ``forced`` (per sample of ``t``) /controller/formation, on every change and
+    once a second, as the controller publishes it.
 
     ``person_frame='base_link'`` writes the person in the robot frame (robot pose at the
     person's stamp, interpolated). The log time is the stamp plus ``log_delay_ns``.
@@ -161,6 +172,13 @@ def our_topics(t: Array, robot: Array, person: Array, cmd: Array, *, person_fram
         times = np.arange(t[0], t[-1], 1.0)
         topics.append(Topic("/obstacles", "geometry_msgs/msg/PoseArray", ns(times) + log_delay_ns,
                             [tpl.pose_array("odom", obstacles[:, :2], int(k)) for k in ns(times)]))
+    if forced is not None:
+        f = np.asarray(forced, dtype=bool)
+        change = np.flatnonzero(np.concatenate([[True], f[1:] != f[:-1]]))
+        beat = np.searchsorted(t, np.arange(t[0], t[-1], 1.0))
+        idx = np.union1d(change, beat)
+        topics.append(Topic("/controller/formation", "std_msgs/msg/Header", ns(t[idx]) + log_delay_ns,
+                            formation_messages(tpl.ts, ns(t[idx]), ["forced" if f[i] else "beside" for i in idx])))
     return topics
 
 

@@ -51,6 +51,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -149,6 +150,11 @@ class ControllerNode(Node):
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, cmd_topic, RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # the formation state, stamped with the control time (frame_id carries the state
+        # name: std_msgs has no stamped string); on change and at MARKER_HZ, for the
+        # recorder and `accompany eval` (t_forced)
+        self.formation_pub = self.create_publisher(Header, "~/formation", 10)
+        self._formation = ""
         self.create_subscription(PoseStamped, person_topic, self._on_person, qos_profile_sensor_data)
         self.create_subscription(Odometry, odom_topic, self._on_odom, RELIABLE_QOS)
         # raw: decoded with numpy in bounded time (nodes/cdr.py), not one object per pose
@@ -343,6 +349,13 @@ class ControllerNode(Node):
             self.get_logger().info(f"state: {cmd.state.value}")
         if cmd.publish:
             self._publish_cmd(cmd.v, cmd.w, now)
+        if cmd.output is not None and (cmd.output.formation != self._formation or
+                                       self.ticks % max(int(round(self.cfg.rate_hz / MARKER_HZ)), 1) == 0):
+            self._formation = cmd.output.formation
+            msg = Header()
+            sec_to_stamp(now, msg.stamp)
+            msg.frame_id = self._formation
+            self.formation_pub.publish(msg)
         self._periodic(now)
 
     def _publish_cmd(self, v: float, w: float, now: float) -> None:

@@ -44,6 +44,7 @@ DEFAULT_TOPICS = {
     "obstacles": "geometry_msgs/msg/PoseArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "controller/markers": "visualization_msgs/msg/MarkerArray",
+    "controller/formation": "std_msgs/msg/Header",
 }
 #: sensor-like topics are published best effort; subscribe alike (it matches both kinds)
 BEST_EFFORT_TOPICS = ("human/pose", "obstacles")

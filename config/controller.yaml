@@ -83,7 +83,7 @@ controller:
       margin: 0.15  # m, free space kept from a walker's path beyond contact
       min_speed: 0.3  # m/s, slower movers are not walkers
       speed: 1.0  # m/s, top speed of the step aside
-      reverse_speed: 0.5  # m/s, top reverse speed while giving way (0 = never reverse)
+      reverse_speed: 1.0  # m/s, top reverse speed while giving way (0 = never reverse)
       hold: 0.5  # s, keep giving way this long after the walker is no longer on a collision course
     safety:  # the safety limiter after the control law (runtime/safety.py); safety.* and limits.* are read-only at run time
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)

@@ -166,7 +166,7 @@ class GiveWayParams:
     margin: float = param(0.15, "free space kept from a walker's path beyond contact", "m", 0.0, 2.0)
     min_speed: float = param(0.3, "slower movers are not walkers", "m/s", 0.0, 5.0)
     speed: float = param(1.0, "top speed of the step aside", "m/s", 0.0, 5.0)
-    reverse_speed: float = param(0.5, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
+    reverse_speed: float = param(1.0, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
     hold: float = param(0.5, "keep giving way this long after the walker is no longer on a collision course", "s",
                         0.0, 10.0)
 

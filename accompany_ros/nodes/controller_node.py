@@ -77,6 +77,7 @@ from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
+from accompany_ros.runtime.shapes import obstacle_shapes
 from accompany_ros.runtime.supervisor import REASONS, RUNNING, ClockWatchdog, SupervisorParams, yaw_of
 
 FRAME_MODES = ("auto", "robot", "world")
@@ -400,18 +401,40 @@ class ControllerNode(Node):
         for i, (radius, rgba) in enumerate([(COMFORT_BAND[0], (1.0, 0.5, 0.0, 0.8)), (COMFORT_BAND[1], (1.0, 0.5, 0.0, 0.8)),
                                             (self.cfg.rho_d, (0.2, 0.6, 1.0, 0.8))]):
             arr.markers.append(self._circle("comfort_band" if i < 2 else "force_zone", i, person.x, person.y, radius, rgba, now))
-        obstacles = self.pipe.obstacles
-        if len(obstacles) > MARKER_OBSTACLES and last is not None:
-            near = np.argsort(np.hypot(obstacles[:, 0] - last.desired.x, obstacles[:, 1] - last.desired.y))
-            obstacles = obstacles[near[:MARKER_OBSTACLES]]
-        for i, obs in enumerate(obstacles[:MARKER_OBSTACLES]):
-            reach = float(obs[2]) + self.cfg.robot_radius + self.cfg.bd.d_s
-            arr.markers.append(self._circle("obstacle_influence", i, float(obs[0]), float(obs[1]), reach, (1.0, 0.0, 0.0, 0.6), now))
-        last = self.pipe.last_out
+        robot = self.pipe.robot
+        if robot is not None:
+            arr.markers.extend(self._obstacle_markers(now, robot))
         if last is not None:
             arr.markers.append(self._arrow("desired", 0, last.desired, (0.0, 1.0, 0.0, 1.0), now))
             arr.markers.append(self._arrow("reference", 0, last.reference, (1.0, 0.0, 1.0, 1.0), now))
         self.marker_pub.publish(arr)
+
+    def _obstacle_markers(self, now: float, robot: Pose) -> list[Marker]:
+        """What the avoidance uses (runtime/shapes.py): discs with their influence ring,
+        wall pieces as lines, movers with an arrow to where they will be in a second. A
+        DELETEALL first: the number of each kind changes from one update to the next."""
+        clear = Marker()
+        clear.header.frame_id = self.odom_frame
+        clear.action = Marker.DELETEALL
+        out = [clear]
+        sh = obstacle_shapes(self.pipe.current_obstacles(now, robot), self.pipe.movers(now), robot, MARKER_OBSTACLES)
+        for i, (x, y, r) in enumerate(sh.discs.tolist()):
+            out.append(self._circle("obstacle", i, x, y, r, (1.0, 0.0, 0.0, 1.0), now))
+            reach = r + self.cfg.robot_radius + self.cfg.bd.d_s
+            out.append(self._circle("obstacle_influence", i, x, y, reach, (1.0, 0.0, 0.0, 0.3), now))
+        if len(sh.segments):
+            m = self._marker("wall", 0, Marker.LINE_LIST, (1.0, 0.3, 0.0, 1.0), now)
+            m.scale.x = 0.04
+            for x1, y1, x2, y2 in sh.segments.tolist():
+                m.points += [Point(x=x1, y=y1, z=0.0), Point(x=x2, y=y2, z=0.0)]
+            out.append(m)
+        for i, (x, y, xa, ya, r) in enumerate(sh.movers.tolist()):
+            out.append(self._circle("mover", i, x, y, r, (1.0, 0.0, 1.0, 1.0), now))
+            m = self._marker("mover_velocity", i, Marker.ARROW, (1.0, 0.0, 1.0, 1.0), now)
+            m.scale.x, m.scale.y, m.scale.z = 0.05, 0.1, 0.1  # ARROW from points: shaft, head width, head length
+            m.points = [Point(x=x, y=y, z=0.0), Point(x=xa, y=ya, z=0.0)]
+            out.append(m)
+        return out
 
     def _marker(self, ns: str, i: int, kind: int, rgba: tuple[float, float, float, float], now: float) -> Marker:
         m = Marker()

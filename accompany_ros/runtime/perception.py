@@ -213,15 +213,19 @@ class ScanPerception:
         return [t for t in self.tracks if now - t.t_last <= p.max_age and t.t_last - t.t_first >= p.min_track_age
                 and t.moving_hits >= MOVING_HITS]
 
-    def obstacles(self, now: float, robot: Pose, v: float, robot_radius: float) -> Array:
-        """Obstacle discs (x, y, r) in odom at ``now``: nothing once the last scan is older than max_age."""
+    def obstacles(self, now: float, robot: Pose, v: float, robot_radius: float, predicted: bool = True) -> Array:
+        """Obstacle discs (x, y, r) in odom at ``now``: nothing once the last scan is older
+        than max_age. ``predicted``: with the movers' discs at closest approach (for
+        avoidance; the safety limiter judges what is there now)."""
         if self.stamp is None or now - self.stamp > self.p.max_age:
             return np.zeros((0, 3))
         m = self.movers(now)
         if not len(m):
             return self.static
-        return np.vstack([self.static, m[:, [0, 1, 4]],
-                          predicted_discs(m, robot, v, robot_radius, self.p.predict_horizon)])
+        parts = [self.static, m[:, [0, 1, 4]]]
+        if predicted:
+            parts.append(predicted_discs(m, robot, v, robot_radius, self.p.predict_horizon))
+        return np.vstack(parts)
 
     def movers(self, now: float) -> Array:
         """The tracked movers at ``now``, rows (x, y, vx, vy, r), positions predicted to

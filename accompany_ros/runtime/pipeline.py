@@ -291,11 +291,13 @@ class Pipeline:
                                          None if person is None else (person.x, person.y))
         return None if reason is None else self._refuse("scan", reason)
 
-    def current_obstacles(self, now: float, robot: Pose | None) -> NDArray[np.float64]:
-        """The obstacles set plus the scan's unexpired ones."""
+    def current_obstacles(self, now: float, robot: Pose | None, predicted: bool = True) -> NDArray[np.float64]:
+        """The obstacles set plus the scan's unexpired ones; ``predicted``: with the scan's
+        movers at their predicted closest approach too (what avoidance steers round; the
+        safety limiter brakes for what is there)."""
         if robot is None or self.perception.stamp is None:
             return self.obstacles
-        scan = self.perception.obstacles(now, robot, self.robot_vel[0], self.cfg.robot_radius)
+        scan = self.perception.obstacles(now, robot, self.robot_vel[0], self.cfg.robot_radius, predicted)
         return self.obstacles if len(scan) == 0 else np.vstack([self.obstacles, scan])
 
     def movers(self, now: float) -> NDArray[np.float64]:
@@ -372,7 +374,8 @@ class Pipeline:
         if robot is None:
             v, w = self.safety.limit(v, w, dt, braking=out is None)
         else:
-            v, w = self.safety(v, w, dt, robot, person, obstacles, braking=out is None,
+            present = self.current_obstacles(now, robot, predicted=False)
+            v, w = self.safety(v, w, dt, robot, person, present, braking=out is None,
                                v_min=None if out is None else out.reverse_limit)
         self.sup.published(v, w)
         if out is not None:

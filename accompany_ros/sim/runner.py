@@ -75,6 +75,15 @@ class _Surroundings:
         pred = predicted_discs(movers, robot, v, self.cfg.robot_radius, PerceptionParams().predict_horizon)
         return np.vstack([pl.centres(robot), pred])
 
+    def present(self, t: float, robot: Pose, v: float) -> NDArray[np.float64]:
+        """The obstacles there now (no predicted discs), for the safety limiter; call
+        after :meth:`obstacles` (which takes the scan due)."""
+        if self.scan_mode:
+            return self.perception.obstacles(t, robot, v, self.cfg.robot_radius, predicted=False)
+        if len(self.places.walls) == 0 and self.places.static:
+            return self.sc.obstacles
+        return self.places.centres(robot)
+
     def movers(self, t: float, robot: Pose) -> NDArray[np.float64]:
         """The bystanders the robot tracks, rows (x, y, vx, vy, r): with ``scan``, the
         perception's tracked movers; with ``centres``, the true ones within the detector's range."""
@@ -127,7 +136,8 @@ class InProcessRun:
         out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles, movers)
         v, w = out.v, out.w
         if self.safety is not None:
-            v, w = self.safety(v, w, self.dt, pose, ps, obstacles, v_min=out.reverse_limit)
+            present = obstacles if self.env.places.static else self.env.present(t, pose, robot.v)
+            v, w = self.safety(v, w, self.dt, pose, ps, present, v_min=out.reverse_limit)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out))

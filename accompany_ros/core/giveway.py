@@ -99,6 +99,7 @@ class GiveWay:
         self._walker: tuple[float, float, float, float, float] | None = None
         self._side: int | None = None
         self._reverse = self._squeeze = False
+        self._trial_side = 0  # the side being judged by _commit
 
     def _walkers(self, movers: Array | None) -> Array:
         if movers is None or len(movers) == 0:
@@ -150,6 +151,7 @@ class GiveWay:
         for side, squeeze in ((1, False), (-1, False), (1, True), (-1, True), (0, False)):
             if best is not None and (squeeze or side == 0):
                 break  # squeezing past, then backing off, only when no side is free
+            self._trial_side = side
             for reverse in (False, True) if self.p.reverse_speed > 0.0 else (False,):
                 ep = self._way_out(robot, m, keep, side, squeeze, reverse)
                 if ep is None or not self._free(robot, ep, person, m, k, keep, obstacles, squeeze):
@@ -160,12 +162,12 @@ class GiveWay:
         self._side, self._reverse, self._squeeze = (None, False, False) if best is None else best[1:]
 
     def _way_out(self, robot: Pose, m: Array, keep: Array, side: int, squeeze: bool = False,
-                 reverse: bool = False) -> tuple[float, float] | None:
+                 reverse: bool | None = False) -> tuple[float, float] | None:
         """The way out from the committed walker's lane on ``side`` (0: backing off along
         their direction, a lane width), from where the robot is now; ``squeeze``: the lane
         at bare contact. The move also drifts along the walker's direction at up to their
         speed while it crosses the lane (it gains time, and a diagonal move is under way
-        sooner than a turn on the spot)."""
+        sooner than a turn on the spot); ``reverse`` None: straight across, no drift."""
         if self._walker is None:
             return None
         # the committed walker now: the nearest mover to where it was predicted
@@ -188,7 +190,7 @@ class GiveWay:
         if d * side < 0.0:
             d = 0.0  # already out on this side: wait here
         drive = self.p.reverse_speed if reverse else self.p.speed
-        along = abs(d) * min(1.0, s / max(drive, 1e-3))
+        along = 0.0 if reverse is None else abs(d) * min(1.0, s / max(drive, 1e-3))
         return robot.x + d * nx + along * ux, robot.y + d * ny + along * uy
 
     def _free(self, robot: Pose, ep: tuple[float, float], person: PersonState, m: Array, k: int,
@@ -201,8 +203,12 @@ class GiveWay:
             d = _segment_distance(robot.x, robot.y, ex, ey, o[:, 0], o[:, 1]) - o[:, 2]
             if np.any(d < self.robot_radius + OBSTACLE_MARGIN):
                 return False
-        pd = _segment_distance(robot.x, robot.y, ex, ey, np.array([person.x]), np.array([person.y]))
-        if float(pd[0]) < self.person_min + (0.0 if squeeze else PERSON_MARGIN):
+        # the move there, and the point straight across the lane (a diff-drive base
+        # turning on the way does not keep to the straight line)
+        across = self._way_out(robot, m, keep, self._trial_side, squeeze, None) if self._trial_side else ep
+        near = min(float(_segment_distance(robot.x, robot.y, x, y, np.array([person.x]), np.array([person.y]))[0])
+                   for x, y in (ep, across or ep))
+        if near < self.person_min + (0.0 if squeeze else PERSON_MARGIN):
             return False
         others = np.arange(len(m)) != k
         if others.any():

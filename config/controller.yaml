@@ -64,11 +64,13 @@ controller:
       d0: 1.5  # m, influence distance d0, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the repulsion on v (heading component)
       k_w: 4.0  # rad/m, share of the repulsion on w (normal component)
+      committed_side: false  # pass each obstacle on a side committed by BD's rule (push from its far edge, target shaped on that side)
     vsm_avoid:
       k_spring: 3.0  # 1/s, spring stiffness
       d_s: 1.5  # m, spring rest length, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the spring force on v
       k_w: 4.0  # rad/m, share of the spring force on w
+      committed_side: false  # pass each obstacle on a side committed by BD's rule (push from its far edge, target shaped on that side)
     formation:  # beside / tandem and the side to walk on (accompany_ros/core/formation.py)
       enabled: true  # drop behind the person where the side-by-side slot is blocked
       margin: 0.1  # m, free space the slot needs beyond the robot footprint

@@ -191,13 +191,16 @@ def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerd
 
 
 def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress: bool,
-           methods: tuple[str, ...] = TABLE4_METHODS) -> dict[str, Any]:
+           methods: tuple[str, ...] = TABLE4_METHODS, rows: dict[str, ControllerConfig] | None = None) -> dict[str, Any]:
+    """P_fail per avoidance method (admittance following); ``rows`` (name -> config)
+    replaces ``methods`` with named configurations (tuned and paper-literal variants)."""
     placements = random_placements(cfg, trials, seed)
     paper = snap_paper_placements(cfg)
     out: dict[str, Any] = {"trials": trials, "seed": seed, "rate_hz": cfg.rate_hz, "methods": {}, "paper_placements": []}
+    configs = rows if rows is not None else {m: dataclasses.replace(cfg, method="admittance", avoidance=m) for m in methods}
+    methods = tuple(configs)
     jobs = []
-    for m in methods:
-        c = dataclasses.replace(cfg, method="admittance", avoidance=m)
+    for m, c in configs.items():
         jobs += [(m, "random", (c, p, True)) for p in placements]
         jobs += [(m, "paper", (c, p, True)) for p in paper]
     verdicts = _pool_map(_trial, [j[2] for j in jobs], workers, progress, "table4")

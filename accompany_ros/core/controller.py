@@ -84,6 +84,9 @@ class AccompanyController:
         self.bd = BDAvoider(cfg.bd)
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
         self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
+        # APF and VSM with a committed side: the side per obstacle is BD's rule (self.bd keeps it)
+        self._committed = (cfg.avoidance == "apf" and cfg.apf.committed_side) or \
+            (cfg.avoidance == "vsm" and cfg.vsm_avoid.committed_side)
         self.t_prev: float | None = None
         self.engaged = False
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
@@ -136,7 +139,7 @@ class AccompanyController:
         # in tandem the target is on the person's own trail, where they could walk: moved
         # out of a walker's disc it was pushed toward the walkers, not out of their way
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0 and not target.tandem:
-            sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
+            sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") or self._committed else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
         ref, sigma = xd, False
@@ -215,11 +218,13 @@ class AccompanyController:
         cfg = self.cfg
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
+        pair = lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP)  # noqa: E731
         if cfg.avoidance in ("bd", "bd2"):
-            return self.bd(robot, obstacles, cfg.robot_radius,
-                           lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
+            return self.bd(robot, obstacles, cfg.robot_radius, pair)
         if cfg.avoidance == "apf":
-            return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
+            sides = self.bd.commit(robot, obstacles, cfg.robot_radius, pair, cfg.apf.d0) if self._committed else None
+            return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf, sides)
         if cfg.avoidance == "vsm":
-            return vsm_term(robot, obstacles, cfg.robot_radius, cfg.vsm_avoid)
+            sides = self.bd.commit(robot, obstacles, cfg.robot_radius, pair, cfg.vsm_avoid.d_s) if self._committed else None
+            return vsm_term(robot, obstacles, cfg.robot_radius, cfg.vsm_avoid, sides)
         raise ValueError(f"unknown avoidance {cfg.avoidance!r}")

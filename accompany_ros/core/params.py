@@ -132,6 +132,8 @@ class APFParams:
     d0: float = param(1.5, "influence distance d0, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the repulsion on v (heading component)", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the repulsion on w (normal component)", "rad/m", 0.0, 100.0)
+    committed_side: bool = param(False, "pass each obstacle on a side committed by BD's rule (push from its far edge,"
+                                 " target shaped on that side)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +144,8 @@ class VSMAvoidParams:
     d_s: float = param(1.5, "spring rest length, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the spring force on v", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the spring force on w", "rad/m", 0.0, 100.0)
+    committed_side: bool = param(False, "pass each obstacle on a side committed by BD's rule (push from its far edge,"
+                                 " target shaped on that side)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -28,15 +28,31 @@ def rows(obstacles: NDArray[np.float64]) -> list[list[float]]:
     return out
 
 
-def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> Iterator[tuple[float, float, float, float]]:
-    """(clearance d, bearing phi in the robot frame, unit away-vector in the robot frame)."""
-    for ox, oy, r in rows(obstacles):
+#: free space beyond contact that still counts as "on the robot's way", m (BD's course
+#: filter; also how far past the edge a committed side pushes)
+COURSE_MARGIN = 0.3
+
+
+def relative(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
+             sides: dict[int, tuple[float, float]] | None = None) -> Iterator[tuple[float, float, float, float]]:
+    """(clearance d, bearing phi in the robot frame, unit away-vector in the robot frame).
+
+    ``sides[i]``, a world unit vector toward the side the robot committed to pass obstacle
+    i on, moves the point the away-vector starts from to the obstacle's edge on the other
+    side (inflated by the robot radius and COURSE_MARGIN), as BD's repeller is: the push
+    then has a component toward the committed side even with the obstacle dead ahead,
+    where a push from the centre only brakes. The clearance d stays the true one."""
+    for i, (ox, oy, r) in enumerate(rows(obstacles)):
         dx, dy = ox - robot.x, oy - robot.y
         dist = math.hypot(dx, dy)
         d = dist - r - robot_radius
         phi = wrap(math.atan2(dy, dx) - robot.th)
+        side = None if sides is None else sides.get(i)
+        if side is not None:
+            k = r + robot_radius + COURSE_MARGIN
+            dx, dy = dx - k * side[0], dy - k * side[1]
         bx, by = to_body(-dx, -dy, robot.th)
-        n = max(dist, 1e-9)
+        n = max(math.hypot(dx, dy), 1e-9)
         yield d, phi, bx / n, by / n
 
 

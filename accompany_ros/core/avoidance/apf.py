@@ -19,9 +19,11 @@ from accompany_ros.core.avoidance import MIN_DISTANCE, relative
 from accompany_ros.core.params import APFParams
 
 
-def apf_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: APFParams) -> tuple[float, float]:
+def apf_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: APFParams,
+             sides: dict[int, tuple[float, float]] | None = None) -> tuple[float, float]:
+    """(dv, dw) summed over obstacles; ``sides`` (committed_side) as :func:`avoidance.relative`."""
     fx = fy = 0.0
-    for d, _, ux, uy in relative(robot, obstacles, robot_radius):
+    for d, _, ux, uy in relative(robot, obstacles, robot_radius, sides):
         if d < p.d0:
             dd = max(d, MIN_DISTANCE)
             f = p.eta * (1.0 / dd - 1.0 / p.d0) / (dd * dd)

@@ -46,11 +46,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
-from accompany_ros.core.avoidance import relative, rows
+from accompany_ros.core.avoidance import COURSE_MARGIN, relative, rows
 from accompany_ros.core.params import BDParams
 
-#: free space beyond contact that still counts as "on the robot's way", m
-COURSE_MARGIN = 0.3
 #: footprint radius of the accompanied person, m
 PERSON_RADIUS = 0.3
 #: an obstacle seen within this distance of a remembered one is the same obstacle, m
@@ -144,6 +142,38 @@ class BDAvoider:
             w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))
         self._sides = active
         return 0.0, w
+
+    def commit(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, pair_of: PairFn | None,
+               reach: float) -> dict[int, tuple[float, float]]:
+        """Commit a passing side, by BD's rule, for every obstacle within ``reach`` (edge
+        to edge; at most MAX_ACTIVE, nearest first) and return the world unit vector
+        toward each one's side by row: the committed side APF and VSM get (their
+        ``committed_side``), with no BD steering."""
+        out: dict[int, tuple[float, float]] = {}
+        active: list[tuple[float, float, int, float, float]] = []
+        idx = self._nearest_rows(robot, obstacles, robot_radius, reach)
+        near = obstacles[idx]
+        for i, (ox, oy, r), (d, phi, _, _) in zip(idx.tolist(), rows(near), relative(robot, near, robot_radius),
+                                                   strict=True):
+            if d > reach:
+                continue
+            entry = self._side(ox, oy, phi, robot, r, robot_radius, pair_of)
+            active.append(entry)
+            out[i] = (entry[3], entry[4])
+        self._sides = active
+        return out
+
+    def _nearest_rows(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
+                      reach: float) -> NDArray[np.intp]:
+        """Indices of the rows that may be within ``reach``, at most MAX_ACTIVE (nearest edge first), in order."""
+        if len(obstacles) <= MAX_ACTIVE:
+            return np.arange(len(obstacles))
+        arr = np.asarray(obstacles, dtype=float)
+        d = np.hypot(arr[:, 0] - robot.x, arr[:, 1] - robot.y) - arr[:, 2] - robot_radius
+        near = np.flatnonzero(d <= reach + 1e-9)
+        if len(near) > MAX_ACTIVE:
+            near = np.sort(near[np.argpartition(d[near], MAX_ACTIVE - 1)[:MAX_ACTIVE]])
+        return near
 
     def _nearest(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float) -> NDArray[np.float64]:
         """The rows that may be within d_s, at most MAX_ACTIVE of them (nearest edge

@@ -16,9 +16,11 @@ from accompany_ros.core.avoidance import relative
 from accompany_ros.core.params import VSMAvoidParams
 
 
-def vsm_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: VSMAvoidParams) -> tuple[float, float]:
+def vsm_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: VSMAvoidParams,
+             sides: dict[int, tuple[float, float]] | None = None) -> tuple[float, float]:
+    """(dv, dw) summed over obstacles; ``sides`` (committed_side) as :func:`avoidance.relative`."""
     fx = fy = 0.0
-    for d, _, ux, uy in relative(robot, obstacles, robot_radius):
+    for d, _, ux, uy in relative(robot, obstacles, robot_radius, sides):
         if d < p.d_s:
             f = p.k_spring * (p.d_s - d)
             fx += f * ux

@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, soak, step, suite, sweep, tables, walks
+    from accompany_ros.bench import demo, faults, soak, step, suite, sweep, tables, tune, walks
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
     step.add_step_arguments(bsub.add_parser("step", help="in-process runner cost per control step (us)"))
     suite.add_suite_arguments(bsub.add_parser("suite", help="every method in corridors, doorways, crowds (config/scenarios/suite)"))
+    tune.add_tune_arguments(bsub.add_parser(
+        "tune-avoidance", help="the same random search of BD, APF and VSM gains on Table 4 training placements"))
 
     tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
     sweep.add_sweep_arguments(sub.add_parser(

@@ -240,12 +240,12 @@ def _fmt_table3(res: dict[str, Any]) -> str:
 
 def _fmt_table4(res: dict[str, Any]) -> str:
     lines = [f"Table 4: {res['trials']} random placements (seed {res['seed']}), admittance following",
-             f"{'method':6} {'P_fail':>7} {'collide':>8} {'no return':>10} {'paper':>6} {'paper 10':>9} "
+             f"{'method':10} {'P_fail':>7} {'collide':>8} {'no return':>10} {'paper':>6} {'paper 10':>9} "
              f"{'median return s':>16} {'back in 10 s':>13}"]
     for m, r in res["methods"].items():
         paper = "-" if r["paper_p_fail"] is None else f"{r['paper_p_fail']:.0%}"
         med = "-" if r["median_return_s"] is None else f"{r['median_return_s']:.1f}"
-        lines.append(f"{m:6} {r['p_fail']:7.1%} {r['collisions']:8d} {r['not_returned']:10d} {paper:>6} "
+        lines.append(f"{m:10} {r['p_fail']:7.1%} {r['collisions']:8d} {r['not_returned']:10d} {paper:>6} "
                      f"{r['paper_placements_p_fail']:9.0%} {med:>16} {r['returned_within_10s']:13d}")
     lines.append("paper's placements (mapped onto our figure-8):")
     for row in res["paper_placements"]:
@@ -281,8 +281,15 @@ def cmd_table4(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else TABLE4_METHODS
     if any(m not in TABLE4_METHODS for m in methods):
         raise UsageError(f"--methods: each of {', '.join(TABLE4_METHODS)}")
+    rows = None
+    if args.tuned:  # the shipped rows, then the equally tuned ones (bench/tune.py)
+        from accompany_ros.bench.tune import tuned_rows
+
+        cfg = default_config()
+        rows = {m: dataclasses.replace(cfg, method="admittance", avoidance=m) for m in methods}
+        rows.update(tuned_rows(cfg, Path(args.tuned_file) if args.tuned_file else None))
     res = table4(default_config(), args.trials, args.seed, _workers(args),
-                 progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods)
+                 progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods, rows=rows)
     res["elapsed_s"] = time.perf_counter() - t0
     print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
     return 0
@@ -322,6 +329,9 @@ def add_parsers(sub: Any) -> None:
     t4.add_argument("--progress", action="store_true", help="show a progress bar even when not on a terminal")
     t4.add_argument("--methods", help=f"comma-separated subset of {','.join(TABLE4_METHODS)}")
     t4.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    t4.add_argument("--tuned", action="store_true",
+                    help="add the rows bd_tuned, apf_tuned, vsm_tuned (config/tuned_avoidance.yaml, bench tune-avoidance)")
+    t4.add_argument("--tuned-file", help="tuned gains file instead of config/tuned_avoidance.yaml")
     t4.set_defaults(func=cmd_table4)
 
 

@@ -76,6 +76,29 @@ def test_apf_and_vsm_push_away() -> None:
         assert dv < 0.0 and dw < 0.0, "slow down and turn right, away from a post ahead-left"
 
 
+def test_apf_and_vsm_with_a_committed_side_turn_that_way_even_dead_ahead() -> None:
+    """From the centre a post dead ahead only brakes (no turn: a local minimum); pushed
+    from its far edge the robot turns toward the committed side, whichever it is."""
+    obs = np.array([[0.9, 0.0, 0.3]])
+    for term, p in ((apf_term, APFParams()), (vsm_term, VSMAvoidParams())):
+        assert abs(term(ROBOT, obs, 0.3, p)[1]) < 1e-9
+        _, w_left = term(ROBOT, obs, 0.3, p, {0: (0.0, 1.0)})  # pass with the post on the right
+        _, w_right = term(ROBOT, obs, 0.3, p, {0: (0.0, -1.0)})
+        assert w_left > 0.0 > w_right
+
+
+def test_committed_side_for_apf_is_bds_and_kept() -> None:
+    """APF with committed_side uses BD's side rule: away from the person when the gap on
+    their side cannot take the robot (the person walks just right of the post)."""
+    bd = BDAvoider(BDParams())
+    person = PersonState(-1.0, -0.6, 0.0, 1.0, 0.0, 0.0)
+    obs = np.array([[1.0, -0.1, 0.3]])
+    pair = lambda: predict(person, "left", 1.0, 3.0, 0.1)  # noqa: E731
+    first = bd.commit(Pose(0.0, 0.1, 0.0), obs, 0.3, pair, 1.5)
+    again = bd.commit(Pose(0.3, 0.05, 0.0), obs, 0.3, pair, 1.5)
+    assert first[0][1] > 0.0 and first == {0: first[0]} and again[0] == first[0]  # left of the post, kept
+
+
 def test_clear_target_leaves_the_inflated_obstacle_on_the_committed_side() -> None:
     obs = np.array([[2.0, 0.0, 0.3]])
     keep = 0.3 + 0.3 + 0.3

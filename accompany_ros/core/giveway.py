@@ -13,9 +13,11 @@ on their predicted paths, not on any one place:
 * **way out**: the walker's path is a lane ``keep`` wide on either side of the line
   through them along their velocity. The robot's way out is the nearest point outside
   the lane (RELEASE beyond it) straight across the lane from where it is, on either
-  side. A side is refused when the straight move there passes a post, wall point or
-  another walker's predicted lane, or comes within ``person_min + PERSON_MARGIN`` of the
-  accompanied person. Of the sides left the robot takes the one it reaches first
+  side. A side is refused when the straight move there passes a post or wall point,
+  when the way out lies in another walker's lane (reached within OTHERS_HORIZON
+  horizons: the robot waits there), or when the move, or the point straight across the
+  lane (a base turning on the way does not keep to the diagonal) against where the
+  person will be by then, comes within ``person_min + PERSON_MARGIN`` of them. Of the sides left the robot takes the one it reaches first
   (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
   backward). Already outside the lane it waits where it is (slowing and stopping for a
   walker crossing ahead). With both sides refused it backs off along the walker's
@@ -58,6 +60,8 @@ K_V, K_W = 2.0, 4.0
 ARRIVED = 0.05
 #: a walker within this of where the committed one was predicted is the same walker (m)
 SAME_WALKER = 0.6
+#: another walker's lane blocks a way out when they reach it within this many horizons
+OTHERS_HORIZON = 2.0
 
 
 def closest_approach(movers: Array, robot: Pose, v: float, horizon: float) -> tuple[Array, Array]:
@@ -204,17 +208,23 @@ class GiveWay:
             if np.any(d < self.robot_radius + OBSTACLE_MARGIN):
                 return False
         # the move there, and the point straight across the lane (a diff-drive base
-        # turning on the way does not keep to the straight line)
-        across = self._way_out(robot, m, keep, self._trial_side, squeeze, None) if self._trial_side else ep
-        near = min(float(_segment_distance(robot.x, robot.y, x, y, np.array([person.x]), np.array([person.y]))[0])
-                   for x, y in (ep, across or ep))
-        if near < self.person_min + (0.0 if squeeze else PERSON_MARGIN):
+        # turning on the way does not keep to the straight line), the person where they
+        # will be when the robot gets there
+        keep_person = self.person_min + (0.0 if squeeze else PERSON_MARGIN)
+        near = float(_segment_distance(robot.x, robot.y, ex, ey, np.array([person.x]), np.array([person.y]))[0])
+        across = self._way_out(robot, m, keep, self._trial_side, squeeze, None) if self._trial_side else None
+        if across is not None:
+            t = math.hypot(across[0] - robot.x, across[1] - robot.y) / max(self.p.speed, 1e-3)
+            near = min(near, math.hypot(across[0] - person.x - person.vx * t, across[1] - person.y - person.vy * t))
+        if near < keep_person:
             return False
         others = np.arange(len(m)) != k
         if others.any():
             o = m[others]
             end = Pose(ex, ey, robot.th)
-            tc, miss = closest_approach(o, end, 0.0, self.p.horizon)
+            # the robot waits there until the walker it gives way to has passed: the
+            # others' lanes count over twice the horizon
+            tc, miss = closest_approach(o, end, 0.0, OTHERS_HORIZON * self.p.horizon)
             if np.any((tc > 0.0) & (miss < keep[others] - (self.p.margin if squeeze else 0.0))):
                 return False
         return True

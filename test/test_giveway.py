@@ -33,13 +33,13 @@ def test_closest_approach_of_a_head_on_walker() -> None:
 def test_no_walker_or_one_walking_away_leaves_the_follower_alone() -> None:
     gw = _rule()
     robot = Pose(0.0, 1.0, 0.0)
-    assert gw.step(0.0, robot, 0.0, STANDING, robot, None, NONE) is None
+    assert gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, None, NONE) is None
     away = np.array([[2.0, 1.0, 1.2, 0.0, 0.25]])  # ahead, walking off
-    assert gw.step(0.0, robot, 0.0, STANDING, robot, away, NONE) is None
+    assert gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, away, NONE) is None
     passing = np.array([[4.0, 3.0, -1.2, 0.0, 0.25]])  # 2 m to the side of the robot
-    assert gw.step(0.0, robot, 0.0, STANDING, robot, passing, NONE) is None
+    assert gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, passing, NONE) is None
     slow = np.array([[1.5, 1.0, -0.1, 0.0, 0.25]])  # slower than min_speed: not a walker
-    assert gw.step(0.0, robot, 0.0, STANDING, robot, slow, NONE) is None
+    assert gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, slow, NONE) is None
 
 
 def test_steps_out_of_the_lane_clear_of_the_person() -> None:
@@ -50,7 +50,7 @@ def test_steps_out_of_the_lane_clear_of_the_person() -> None:
     gw = _rule()
     robot = Pose(0.0, 1.0, 0.0)
     walker = np.array([[2.5, 1.0, -1.2, 0.0, 0.25]])  # contact in 1.6 s
-    cmd = gw.step(0.0, robot, 0.0, STANDING, robot, walker, NONE)
+    cmd = gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, walker, NONE)
     assert cmd is not None and gw.active
     keep = 0.25 + 0.3 + GiveWayParams().margin
     assert gw._side is not None and gw._side != 0
@@ -66,14 +66,14 @@ def test_a_post_on_the_way_out_sends_it_the_other_way() -> None:
     walker = np.array([[2.5, 1.0, -1.2, 0.0, 0.25]])
     far_person = PersonState(0.0, -3.0, 0.0, 0.0, 0.0, 0.0)
     gw = _rule()
-    assert gw.step(0.0, robot, 0.0, far_person, robot, walker, NONE) is not None
+    assert gw.step(0.0, robot, (0.0, 0.0), far_person, robot, walker, NONE) is not None
     first = gw._side
     keep = np.array([0.25 + 0.3 + GiveWayParams().margin])
     ep = gw._way_out(robot, walker, keep, first or 0, gw._squeeze, gw._reverse)
     assert ep is not None
     gw = _rule()
     post = np.array([[ep[0], ep[1], 0.3]])
-    assert gw.step(0.0, robot, 0.0, far_person, robot, walker, post) is not None
+    assert gw.step(0.0, robot, (0.0, 0.0), far_person, robot, walker, post) is not None
     assert gw._side not in (first, None)
 
 
@@ -118,3 +118,18 @@ def test_a_walker_heading_for_the_robot_is_given_way(tmp_path: Path, sensing: st
 def test_a_walker_passing_clear_is_not_given_way(tmp_path: Path) -> None:
     tr = _standing_person_run(tmp_path, 2.5, "centres", True)  # passes 1.5 m beyond the robot
     assert tr.forced is not None and not tr.forced.any()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_held_out_oncoming_walkers_are_never_walked_into(seed: int) -> None:
+    """A scenario held out of the suite (the rule is not tuned on ucy_crowd): social-force
+    walkers up and down the pair's path; the robot never touches one, never comes within
+    the suite's 0.2 m of one, nor into the person's intimate zone."""
+    sc = Scenario.load_named("oncoming_walkers")
+    sc = dataclasses.replace(sc, seed=seed, pedestrians=({**sc.pedestrians[0], "seed": seed},))
+    cfg = ControllerConfig()
+    m = run(sc, cfg, safety=SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius)).metrics()
+    assert m.collisions == 0
+    assert m.min_bystander_distance >= 0.2
+    assert m.min_person_distance >= 0.45

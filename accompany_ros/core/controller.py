@@ -133,7 +133,7 @@ class AccompanyController:
         target = self.formation.update(t, person, robot, obstacles, desired_pose(person, side, cfg.rho_d),
                                        desired_velocity(person, side, cfg.rho_d))
         xd, xd_vel = target.pose, target.velocity
-        give_way = self.give_way.step(t, robot, robot_vel[0], person, xd, movers, obstacles)
+        give_way = self.give_way.step(t, robot, robot_vel, person, xd, movers, obstacles)
         obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
         # in tandem the target is on the person's own trail, where they could walk: moved

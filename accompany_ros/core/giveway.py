@@ -7,8 +7,8 @@ replayed (non-reactive) pedestrian never swerves. This rule is about people only
 (movers, rows (x, y, vx, vy, r), slower than ``min_speed`` are not walkers), and it acts
 on their predicted paths, not on any one place:
 
-* **on a collision course**: going on at its current speed and heading, the robot's
-  closest approach to a walker (constant velocity, :func:`closest_approach`) comes
+* **on a collision course**: going on at its current speed and turn rate, the robot's
+  closest approach to a walker (constant velocity, :func:`arc_approach`) comes
   within ``keep = r_walker + r_robot + margin`` (centre to centre) within ``horizon``;
 * **way out**: the walker's path is a lane ``keep`` wide on either side of the line
   through them along their velocity. The robot's way out is the nearest point outside
@@ -23,7 +23,8 @@ on their predicted paths, not on any one place:
   walker crossing ahead). With both sides refused it backs off along the walker's
   direction, and with that refused too it stops;
 * the side (and forward or backward) is chosen once per walker and kept, like BD's
-  passing side: a side that flips midway walks the robot back into the lane;
+  passing side (a side that flips midway walks the robot back into the lane), as long
+  as its way out stays free by the rules above (a walker who swerves the same way);
 * **release**: the walker has passed (their closest approach to the standing robot is
   behind them), or neither the robot standing where it is nor its desired pose is in
   their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
@@ -77,6 +78,27 @@ def closest_approach(movers: Array, robot: Pose, v: float, horizon: float) -> tu
     return tc, np.hypot(rx + wx * tc, ry + wy * tc)
 
 
+#: time step of the robot's predicted arc (s)
+ARC_STEP = 0.1
+
+
+def arc_approach(movers: Array, robot: Pose, v: float, w: float, horizon: float) -> tuple[Array, Array]:
+    """As :func:`closest_approach`, with the robot going on at speed ``v`` and turn rate
+    ``w`` (an arc, sampled every ARC_STEP): a robot turning toward a walker is on a
+    collision course that its heading alone does not show."""
+    if abs(w) < 1e-3:
+        return closest_approach(movers, robot, v, horizon)
+    m = np.asarray(movers, dtype=float)
+    ts = np.arange(0.0, horizon + 1e-9, ARC_STEP)
+    th = robot.th + w * ts
+    rx = robot.x + v / w * (np.sin(th) - math.sin(robot.th))
+    ry = robot.y - v / w * (np.cos(th) - math.cos(robot.th))
+    d = np.hypot(m[:, None, 0] + m[:, None, 2] * ts[None, :] - rx[None, :],
+                 m[:, None, 1] + m[:, None, 3] * ts[None, :] - ry[None, :])
+    k = np.argmin(d, axis=1)
+    return ts[k], d[np.arange(len(m)), k]
+
+
 def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
     """Distance of points (px, py) to the segment a -> b."""
     ex, ey = bx - ax, by - ay
@@ -111,16 +133,17 @@ class GiveWay:
         m = np.asarray(movers, dtype=float).reshape(-1, 5)
         return m[np.hypot(m[:, 2], m[:, 3]) >= self.p.min_speed]
 
-    def step(self, t: float, robot: Pose, v: float, person: PersonState, desired: Pose,
+    def step(self, t: float, robot: Pose, vel: tuple[float, float], person: PersonState, desired: Pose,
              movers: Array | None, obstacles: Array) -> tuple[float, float] | None:
-        """The give-way command (v, w) at ``t``, or None when the follower drives."""
+        """The give-way command (v, w) at ``t`` (``vel`` the robot's measured v, w), or
+        None when the follower drives."""
         p = self.p
         m = self._walkers(movers)
         if not p.enabled or (len(m) == 0 and not self.active):
             self.reset()
             return None
         keep = m[:, 4] + self.robot_radius + p.margin
-        tc, miss = closest_approach(m, robot, v, p.horizon)
+        tc, miss = arc_approach(m, robot, vel[0], vel[1], p.horizon)
         threat = (tc > 0.0) & (tc < p.horizon) & (miss < keep)
         if self.active:
             # still in the way: the robot standing here, or its desired pose, within the lane
@@ -147,10 +170,15 @@ class GiveWay:
     def _commit(self, t: float, robot: Pose, person: PersonState, m: Array, k: int, keep: Array,
                 obstacles: Array) -> None:
         """Choose the side for walker ``k`` unless it is the walker already committed to."""
-        if self._same(t, m[k]):
-            self._walker = (float(m[k, 0]), float(m[k, 1]), float(m[k, 2]), float(m[k, 3]), t)
-            return
+        same = self._same(t, m[k])
         self._walker = (float(m[k, 0]), float(m[k, 1]), float(m[k, 2]), float(m[k, 3]), t)
+        if same and self._side is not None:
+            # kept while its way out stays free: a walker who swerves the same way (people
+            # react too) refuses it, and the side is chosen again
+            self._trial_side = self._side
+            ep = self._way_out(robot, m, keep, self._side, self._squeeze, self._reverse)
+            if ep is not None and self._free(robot, ep, person, m, k, keep, obstacles, self._squeeze):
+                return
         best: tuple[float, int, bool, bool] | None = None
         for side, squeeze in ((1, False), (-1, False), (1, True), (-1, True), (0, False)):
             if best is not None and (squeeze or side == 0):

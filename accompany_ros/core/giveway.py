@@ -157,7 +157,10 @@ class GiveWay:
             return None
         self.active = True
         if threat.any():
-            k = int(np.flatnonzero(threat)[np.argmin(tc[threat])])
+            # the walker committed to while still a threat (two walkers side by side
+            # alternate as the most urgent one), else the most urgent
+            mine = [i for i in np.flatnonzero(threat).tolist() if self._same(t, m[i])]
+            k = mine[0] if mine else int(np.flatnonzero(threat)[np.argmin(tc[threat])])
             self._commit(t, robot, person, m, k, keep, obstacles)
         return self._drive(robot, m, keep)
 

@@ -64,11 +64,13 @@ controller:
       d0: 1.5  # m, influence distance d0, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the repulsion on v (heading component)
       k_w: 4.0  # rad/m, share of the repulsion on w (normal component)
+      committed_side: false  # pass each obstacle on a side committed by BD's rule (push from its far edge, target shaped on that side)
     vsm_avoid:
       k_spring: 3.0  # 1/s, spring stiffness
       d_s: 1.5  # m, spring rest length, edge to edge (as BD's d_s)
       k_v: 1.0  # share of the spring force on v
       k_w: 4.0  # rad/m, share of the spring force on w
+      committed_side: false  # pass each obstacle on a side committed by BD's rule (push from its far edge, target shaped on that side)
     formation:  # beside / tandem and the side to walk on (accompany_ros/core/formation.py)
       enabled: true  # drop behind the person where the side-by-side slot is blocked
       margin: 0.1  # m, free space the slot needs beyond the robot footprint
@@ -77,6 +79,14 @@ controller:
       side_after: 3.0  # s, own slot blocked this long (other side free) -> change side
       tandem_distance: 1.0  # m, distance behind the person along their trail in tandem
       shift_time: 2.5  # s, time the target takes from beside to behind and back
+    give_way:  # stepping out of a walker's way (accompany_ros/core/giveway.py)
+      enabled: true  # step out of the way of a walker predicted to walk into the robot
+      horizon: 2.5  # s, a walker counts when contact is predicted within this time
+      margin: 0.15  # m, free space kept from a walker's path beyond contact
+      min_speed: 0.3  # m/s, slower movers are not walkers
+      speed: 1.0  # m/s, top speed of the step aside
+      reverse_speed: 1.0  # m/s, top reverse speed while giving way (0 = never reverse)
+      hold: 0.5  # s, keep giving way this long after the walker is no longer on a collision course
     safety:  # the safety limiter after the control law (runtime/safety.py); safety.* and limits.* are read-only at run time
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)
       person_min: 0.45  # m, hard minimum robot-person distance, centre to centre

@@ -27,6 +27,7 @@ from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import wrap
+from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import ControllerConfig
@@ -70,6 +71,15 @@ class ControlOutput:
     avoiding: bool
     forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
     side: str = "left"  # the side the robot walks on now
+    yielding: bool = False  # giving way to a walker (core/giveway.py): may reverse, see reverse_limit
+    reverse_limit: float | None = None  # the v_min the limiters apply to this command (None: limits.v_min)
+
+    @property
+    def formation(self) -> str:
+        """The formation state as the node publishes it (``~/formation``): ``giving_way``,
+        ``forced`` (tandem or the way back beside) or ``beside``; anything but
+        ``beside`` counts as forced (t_forced)."""
+        return "giving_way" if self.yielding else "forced" if self.forced else "beside"
 
 
 class AccompanyController:
@@ -82,6 +92,10 @@ class AccompanyController:
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
+        self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
+        # APF and VSM with a committed side: the side per obstacle is BD's rule (self.bd keeps it)
+        self._committed = (cfg.avoidance == "apf" and cfg.apf.committed_side) or \
+            (cfg.avoidance == "vsm" and cfg.vsm_avoid.committed_side)
         self.t_prev: float | None = None
         self.engaged = False
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
@@ -101,6 +115,7 @@ class AccompanyController:
         self.inner.reset()
         self.limiter.prev = None
         self.bd.reset()
+        self.give_way.reset()
         self.formation.reset(self.side)  # the robot is still where it was
 
     def step(
@@ -110,10 +125,13 @@ class AccompanyController:
         robot_vel: tuple[float, float],
         person: PersonState,
         obstacles: NDArray[np.float64] = NO_OBSTACLES,
+        movers: NDArray[np.float64] | None = None,
     ) -> ControlOutput:
         """Compute the command at time ``t`` from the latest robot and person state.
 
-        ``robot_vel`` is the measured (v, w) of the base; obstacles are rows (x, y, r).
+        ``robot_vel`` is the measured (v, w) of the base; obstacles are rows (x, y, r);
+        ``movers`` the tracked bystanders, rows (x, y, vx, vy, r), for the give-way rule
+        (they are among the obstacles too, as discs).
         """
         cfg = self.cfg
         dt = 1.0 / cfg.rate_hz if self.t_prev is None else t - self.t_prev
@@ -124,12 +142,13 @@ class AccompanyController:
         target = self.formation.update(t, person, robot, obstacles, desired_pose(person, side, cfg.rho_d),
                                        desired_velocity(person, side, cfg.rho_d))
         xd, xd_vel = target.pose, target.velocity
+        give_way = self.give_way.step(t, robot, robot_vel, person, xd, movers, obstacles)
         obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
         # in tandem the target is on the person's own trail, where they could walk: moved
         # out of a walker's disc it was pushed toward the walkers, not out of their way
         if len(obstacles) and cfg.avoidance != "none" and cfg.target_margin > 0.0 and not target.tandem:
-            sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") else None
+            sides = self.bd.sides(obstacles) if cfg.avoidance in ("bd", "bd2") or self._committed else None
             xd = clear_target(xd, robot, obstacles, cfg.robot_radius, cfg.target_margin, sides)
         force = (0.0, 0.0)
         ref, sigma = xd, False
@@ -154,10 +173,16 @@ class AccompanyController:
             raise ValueError(f"unknown method {cfg.method!r}")
         if first:
             self.limiter.reset(*robot_vel)
-        v, w = self.limiter(v0 + dv, w0 + dw, dt)
-        if dv != 0.0 or dw != 0.0:
+        reverse = None
+        if give_way is not None:  # a walker is on a collision course: their way first
+            v0, w0, dv, dw = give_way[0], give_way[1], 0.0, 0.0
+            reverse = -cfg.give_way.reverse_speed
+        self.formation.give_way(t, give_way is not None)
+        v, w = self.limiter(v0 + dv, w0 + dw, dt, reverse)
+        if dv != 0.0 or dw != 0.0 or give_way is not None:
             self._t_avoided = t
-        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0, target.forced, self.side)
+        return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0 or give_way is not None,
+                             target.forced or give_way is not None, self.side, give_way is not None, reverse)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
         """The turn-about and crossing side rules (the blocked-side rule and tandem are
@@ -232,11 +257,13 @@ class AccompanyController:
         cfg = self.cfg
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
+        pair = lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP)  # noqa: E731
         if cfg.avoidance in ("bd", "bd2"):
-            return self.bd(robot, obstacles, cfg.robot_radius,
-                           lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP))
+            return self.bd(robot, obstacles, cfg.robot_radius, pair)
         if cfg.avoidance == "apf":
-            return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf)
+            sides = self.bd.commit(robot, obstacles, cfg.robot_radius, pair, cfg.apf.d0) if self._committed else None
+            return apf_term(robot, obstacles, cfg.robot_radius, cfg.apf, sides)
         if cfg.avoidance == "vsm":
-            return vsm_term(robot, obstacles, cfg.robot_radius, cfg.vsm_avoid)
+            sides = self.bd.commit(robot, obstacles, cfg.robot_radius, pair, cfg.vsm_avoid.d_s) if self._committed else None
+            return vsm_term(robot, obstacles, cfg.robot_radius, cfg.vsm_avoid, sides)
         raise ValueError(f"unknown avoidance {cfg.avoidance!r}")

@@ -132,6 +132,8 @@ class APFParams:
     d0: float = param(1.5, "influence distance d0, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the repulsion on v (heading component)", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the repulsion on w (normal component)", "rad/m", 0.0, 100.0)
+    committed_side: bool = param(False, "pass each obstacle on a side committed by BD's rule (push from its far edge,"
+                                 " target shaped on that side)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +144,8 @@ class VSMAvoidParams:
     d_s: float = param(1.5, "spring rest length, edge to edge (as BD's d_s)", "m", 0.0, 10.0)
     k_v: float = param(1.0, "share of the spring force on v", "", 0.0, 100.0)
     k_w: float = param(4.0, "share of the spring force on w", "rad/m", 0.0, 100.0)
+    committed_side: bool = param(False, "pass each obstacle on a side committed by BD's rule (push from its far edge,"
+                                 " target shaped on that side)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,6 +159,20 @@ class FormationParams:
     side_after: float = param(3.0, "own slot blocked this long (other side free) -> change side", "s", 0.0, 600.0)
     tandem_distance: float = param(1.0, "distance behind the person along their trail in tandem", "m", 0.3, 5.0)
     shift_time: float = param(2.5, "time the target takes from beside to behind and back", "s", 0.0, 10.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class GiveWayParams:
+    """Giving way to a walker on a collision course (core/giveway.py)."""
+
+    enabled: bool = param(True, "step out of the way of a walker predicted to walk into the robot")
+    horizon: float = param(2.5, "a walker counts when contact is predicted within this time", "s", 0.0, 10.0)
+    margin: float = param(0.15, "free space kept from a walker's path beyond contact", "m", 0.0, 2.0)
+    min_speed: float = param(0.3, "slower movers are not walkers", "m/s", 0.0, 5.0)
+    speed: float = param(1.0, "top speed of the step aside", "m/s", 0.0, 5.0)
+    reverse_speed: float = param(1.0, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
+    hold: float = param(0.5, "keep giving way this long after the walker is no longer on a collision course", "s",
+                        0.0, 10.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,6 +198,7 @@ class ControllerConfig:
     apf: APFParams = dataclasses.field(default_factory=APFParams)
     vsm_avoid: VSMAvoidParams = dataclasses.field(default_factory=VSMAvoidParams)
     formation: FormationParams = dataclasses.field(default_factory=FormationParams)
+    give_way: GiveWayParams = dataclasses.field(default_factory=GiveWayParams)
 
     def check(self) -> None:
         """Consistency rules that involve more than one field."""

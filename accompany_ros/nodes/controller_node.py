@@ -96,7 +96,7 @@ MARKER_OBSTACLES = 16
 #: centres decoded from one PoseArray at most (the pipeline keeps max_obstacles of them)
 MAX_CENTRES = 200_000
 #: parameters a peer may not change once the node runs (prefixes)
-READ_ONLY = ("limits.", "safety.")
+READ_ONLY = ("limits.", "safety.", "give_way.")
 
 
 class ControllerNode(Node):

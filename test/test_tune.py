@@ -3,6 +3,7 @@ written as a controller overlay and read back as Table 4 rows."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -44,3 +45,23 @@ def test_generic_help_and_written_gains_round_trip(tmp_path: Path) -> None:
     assert rows["vsm_tuned"].vsm_avoid.committed_side and rows["vsm_tuned"].avoidance == "vsm"
     with pytest.raises(UsageError):
         tuned_rows(cfg, tmp_path / "missing.yaml")
+
+
+def test_literal_rows_take_away_exactly_the_generic_help() -> None:
+    from accompany_ros.bench.tables import table4
+    from accompany_ros.bench.tune import LITERAL_INFLUENCE, literal_rows
+
+    cfg = default_config()
+    rows = literal_rows(cfg)
+    assert set(rows) == {"bd_literal", "apf_literal", "vsm_literal"}
+    for name, c in rows.items():
+        assert c.avoidance == name.split("_")[0] and c.method == "admittance"
+        assert c.target_margin == 0.0 and not c.formation.enabled
+        assert c.admittance == cfg.admittance and c.inner == cfg.inner  # following untouched
+    assert rows["bd_literal"].bd.d_s == rows["apf_literal"].apf.d0 == rows["vsm_literal"].vsm_avoid.d_s \
+        == LITERAL_INFLUENCE
+    # the rows run through table4 beside the shipped one (the CLI's --literal)
+    res = table4(cfg, 2, 1, 1, False, rows={"bd": dataclasses.replace(cfg, avoidance="bd"),
+                                           "bd_literal": rows["bd_literal"]})
+    assert set(res["methods"]) == {"bd", "bd_literal"}
+    assert all(0.0 <= m["p_fail"] <= 1.0 for m in res["methods"].values())

@@ -282,12 +282,15 @@ def cmd_table4(args: argparse.Namespace) -> int:
     if any(m not in TABLE4_METHODS for m in methods):
         raise UsageError(f"--methods: each of {', '.join(TABLE4_METHODS)}")
     rows = None
-    if args.tuned:  # the shipped rows, then the equally tuned ones (bench/tune.py)
-        from accompany_ros.bench.tune import tuned_rows
+    if args.tuned or args.literal:  # the shipped rows, then the equally tuned / paper-literal ones (bench/tune.py)
+        from accompany_ros.bench.tune import literal_rows, tuned_rows
 
         cfg = default_config()
         rows = {m: dataclasses.replace(cfg, method="admittance", avoidance=m) for m in methods}
-        rows.update(tuned_rows(cfg, Path(args.tuned_file) if args.tuned_file else None))
+        if args.tuned:
+            rows.update(tuned_rows(cfg, Path(args.tuned_file) if args.tuned_file else None))
+        if args.literal:
+            rows.update(literal_rows(cfg))
     res = table4(default_config(), args.trials, args.seed, _workers(args),
                  progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods, rows=rows)
     res["elapsed_s"] = time.perf_counter() - t0
@@ -332,6 +335,9 @@ def add_parsers(sub: Any) -> None:
     t4.add_argument("--tuned", action="store_true",
                     help="add the rows bd_tuned, apf_tuned, vsm_tuned (config/tuned_avoidance.yaml, bench tune-avoidance)")
     t4.add_argument("--tuned-file", help="tuned gains file instead of config/tuned_avoidance.yaml")
+    t4.add_argument("--literal", action="store_true",
+                    help="add the rows bd_literal, apf_literal, vsm_literal (influence 0.6 m, no target shaping,"
+                         " no formation change)")
     t4.set_defaults(func=cmd_table4)
 
 

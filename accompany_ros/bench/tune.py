@@ -131,6 +131,24 @@ def tuned_rows(cfg: ControllerConfig, path: Path | None = None) -> dict[str, Con
     return out
 
 
+#: the paper's avoidance as printed: influence distance 0.6 m (Table 2's d_s, for APF's d0
+#: and VSM's rest length too), no target shaping, no formation change
+LITERAL_INFLUENCE = 0.6
+
+
+def literal_rows(cfg: ControllerConfig) -> dict[str, ControllerConfig]:
+    """``<method>_literal`` configurations: the avoidance without the generic help (see
+    LITERAL_INFLUENCE); following stays the shipped admittance controller."""
+    base = dataclasses.replace(cfg, method="admittance", target_margin=0.0,
+                               formation=dataclasses.replace(cfg.formation, enabled=False))
+    return {
+        "bd_literal": dataclasses.replace(base, avoidance="bd", bd=dataclasses.replace(cfg.bd, d_s=LITERAL_INFLUENCE)),
+        "apf_literal": dataclasses.replace(base, avoidance="apf", apf=dataclasses.replace(cfg.apf, d0=LITERAL_INFLUENCE)),
+        "vsm_literal": dataclasses.replace(base, avoidance="vsm",
+                                           vsm_avoid=dataclasses.replace(cfg.vsm_avoid, d_s=LITERAL_INFLUENCE)),
+    }
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else tuple(SPACES)
     if any(m not in SPACES for m in methods) or args.candidates < 1 or args.train < 1:

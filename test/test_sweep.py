@@ -149,10 +149,11 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     import sys
     import time
 
-    # 48 points: enough that an interrupt at the first part on disk always finds some left
-    # (12 finished before the interrupt on a fast machine)
-    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": list(range(12)),
-                                 "duration": 10.0})
+    # a part goes to disk every FLUSH_PERIOD s: the sweep must outlast a few of them on a
+    # fast machine (a 30 s walk is about 0.15 s of CPU) for the interrupt to find points left
+    n = 2 * 2 * 24
+    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": list(range(24)),
+                                 "duration": 30.0})
     out = tmp_path / "out"
     cmd = [str(Path(sys.executable).parent / "accompany"), "sweep", str(spec), "--out", str(out), "--workers", "2"]
     # own process group: SIGINT to the group is what Ctrl-C on a terminal does
@@ -165,11 +166,11 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     text = err.decode()
     assert p.returncode == 130 and "Traceback" not in text, text
     kept = len(sw.read_rows(out))
-    assert 0 < kept < 48 and f"{kept} finished points are in" in text
+    assert 0 < kept < n and f"{kept} finished points are in" in text
     again = subprocess.run(cmd, capture_output=True, timeout=300)
     assert again.returncode == 0
-    assert f"48 points, {kept} already in {out}, ran {48 - kept}" in again.stderr.decode()
-    assert len(sw.read_rows(out)) == 48
+    assert f"{n} points, {kept} already in {out}, ran {n - kept}" in again.stderr.decode()
+    assert len(sw.read_rows(out)) == n
 
 
 def test_scenario_files_are_taken_from_the_spec_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -99,6 +99,17 @@ def arc_approach(movers: Array, robot: Pose, v: float, w: float, horizon: float)
     return ts[k], d[np.arange(len(m)), k]
 
 
+def moving_approach(movers: Array, pose: Pose, vel: tuple[float, float], horizon: float) -> tuple[Array, Array]:
+    """As :func:`closest_approach`, for a point at ``pose`` moving with velocity ``vel``
+    (m/s, world frame): the desired pose beside the person walks on with the person."""
+    m = np.asarray(movers, dtype=float)
+    rx, ry = m[:, 0] - pose.x, m[:, 1] - pose.y
+    wx, wy = m[:, 2] - vel[0], m[:, 3] - vel[1]
+    ww = np.maximum(wx * wx + wy * wy, 1e-9)
+    tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
+    return tc, np.hypot(rx + wx * tc, ry + wy * tc)
+
+
 def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
     """Distance of points (px, py) to the segment a -> b."""
     ex, ey = bx - ax, by - ay
@@ -126,6 +137,7 @@ class GiveWay:
         self._side: int | None = None
         self._reverse = self._squeeze = False
         self._trial_side = 0  # the side being judged by _commit
+        self._pv = (0.0, 0.0)  # the person's velocity: the pair gives way together
 
     def _walkers(self, movers: Array | None) -> Array:
         if movers is None or len(movers) == 0:
@@ -139,6 +151,7 @@ class GiveWay:
         None when the follower drives."""
         p = self.p
         m = self._walkers(movers)
+        self._pv = (person.vx, person.vy)
         if not p.enabled or (len(m) == 0 and not self.active):
             self.reset()
             return None
@@ -148,7 +161,7 @@ class GiveWay:
         if self.active:
             # still in the way: the robot standing here, or its desired pose, within the lane
             tc0, miss0 = closest_approach(m, robot, 0.0, p.horizon)
-            tcd, missd = closest_approach(m, desired, 0.0, p.horizon)
+            tcd, missd = moving_approach(m, desired, self._pv, p.horizon)
             threat |= ((tc0 > 0.0) & (miss0 < keep + RELEASE)) | ((tcd > 0.0) & (missd < keep))
         if threat.any():
             self._until = t + p.hold
@@ -222,9 +235,15 @@ class GiveWay:
             return robot.x + ux * width, robot.y + uy * width
         off = nx * (robot.x - x) + ny * (robot.y - y)  # the robot's offset left of the walker's line
         d = side * (width + (0.0 if squeeze else RELEASE)) - off
-        if d * side < 0.0:
+        out = d * side < 0.0
+        if out:
             d = 0.0  # already out on this side: wait here
         drive = self.p.reverse_speed if reverse else self.p.speed
+        if out and reverse is not None:
+            # out of the lane: keep pace with the person along it (a pair gives way
+            # together), never across it; 1/K_V ahead, so the drive matches their speed
+            a = (self._pv[0] * ux + self._pv[1] * uy) / K_V
+            return robot.x + a * ux, robot.y + a * uy
         along = 0.0 if reverse is None else abs(d) * min(1.0, s / max(drive, 1e-3))
         return robot.x + d * nx + along * ux, robot.y + d * ny + along * uy
 

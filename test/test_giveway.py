@@ -103,7 +103,9 @@ def _standing_person_run(tmp: Path, walker_y: float, sensing: str, give_way: boo
 @pytest.mark.parametrize("sensing", ["centres", "scan"])
 def test_a_walker_heading_for_the_robot_is_given_way(tmp_path: Path, sensing: str) -> None:
     """The robot stands beside a standing person; a walker who does not swerve walks
-    along the robot's line. Without the rule the robot stays and is walked into."""
+    along the robot's line. Without the rule, seen by a laser, the robot stays and is
+    walked into (with exact centres BD alone swerves in time since its zero-distance
+    guard, so the counterfactual is checked with the scan only)."""
     tr = _standing_person_run(tmp_path, 1.0, sensing, True)
     m = tr.metrics()
     assert m.collisions == 0
@@ -112,7 +114,8 @@ def test_a_walker_heading_for_the_robot_is_given_way(tmp_path: Path, sensing: st
     assert m.t_forced > 0.0  # the time it was away counts as forced
     end = np.hypot(tr.robot[-1, 0] - tr.person[-1, 0], tr.robot[-1, 1] - tr.person[-1, 1])
     assert abs(end - 1.0) < 0.5  # back near the person (a standing target is held within 0.5 m)
-    assert _standing_person_run(tmp_path, 1.0, sensing, False).metrics().collisions > 0
+    if sensing == "scan":
+        assert _standing_person_run(tmp_path, 1.0, sensing, False).metrics().collisions > 0
 
 
 def test_a_walker_passing_clear_is_not_given_way(tmp_path: Path) -> None:

@@ -136,7 +136,7 @@ class BDAvoider:
             side = entry[2]
             if not on_course(d, phi, r, robot_radius):
                 continue
-            centre = d + r + robot_radius
+            centre = max(d + r + robot_radius, 1e-9)  # centres on top of each other: straight across
             half = math.asin(min(1.0, (r + robot_radius + COURSE_MARGIN) / centre))
             rep = phi - side * half  # the edge the robot must stay clear of
             w += -p.k0 * rep * math.exp(-p.c1 * abs(rep)) * math.exp(-p.c2 * max(d, 0.0))

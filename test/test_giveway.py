@@ -136,3 +136,33 @@ def test_held_out_oncoming_walkers_are_never_walked_into(seed: int) -> None:
     assert m.collisions == 0
     assert m.min_bystander_distance >= 0.2
     assert m.min_person_distance >= 0.45
+
+
+def _out_of_the_lane(walker_v: tuple[float, float]) -> tuple[float, float] | None:
+    """Commit to a walker with the robot in their lane, then (within ``hold``) ask again
+    with the robot out of it on the side chosen (0.85 m off the line, beyond keep +
+    RELEASE); the person is 2.2 m to the -y side, walking +x at 1 m/s."""
+    gw = _rule()
+    person = PersonState(0.0, -2.2, 0.0, 1.0, 0.0)
+    u = np.array(walker_v) / np.hypot(*walker_v)
+    start = np.array([1.0, 0.0])
+    walker = np.array([[*(start - 2.5 * u), *walker_v, 0.25]])
+    assert gw.step(0.0, Pose(*start, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE) is not None
+    assert gw._side in (1, -1)
+    out = start + gw._side * 0.85 * np.array([-u[1], u[0]])
+    walker = walker + np.array([[*(0.1 * np.array(walker_v)), 0.0, 0.0, 0.0]])
+    return gw.step(0.1, Pose(*out, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE)
+
+def test_out_of_an_oncoming_walkers_lane_it_keeps_the_persons_pace() -> None:
+    """A pair gives way together: out of the lane of a walker coming along the pair's
+    line the robot walks on with the person along the lane (1/K_V ahead: at their speed)
+    instead of standing while the person walks away from it."""
+    cmd = _out_of_the_lane((-1.2, 0.0))
+    assert cmd is not None and cmd[0] == pytest.approx(1.0, abs=0.05) and abs(cmd[1]) < 0.1
+
+
+def test_out_of_a_crossing_walkers_lane_it_does_not_walk_back_into_it() -> None:
+    """The person's pace counts only along the walker's lane: for a walker crossing the
+    pair's line the person's velocity is across the lane, so the robot waits outside it."""
+    cmd = _out_of_the_lane((0.0, -1.2))
+    assert cmd is not None and abs(cmd[0]) < 0.05

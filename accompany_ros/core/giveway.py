@@ -310,7 +310,9 @@ class GiveWay:
         if dist < ARRIVED:
             return 0.0, 0.0
         a = math.atan2(dy, dx)
-        if self._reverse:
+        # backward only to a way out behind the robot (out of the lane and keeping pace
+        # with the person, the way out is ahead of it)
+        if self._reverse and math.cos(a - robot.th) < 0.0:
             err = wrap(a - robot.th - math.pi)
             return -min(self.p.reverse_speed, K_V * dist) * max(math.cos(err), 0.0), K_W * err
         err = wrap(a - robot.th)

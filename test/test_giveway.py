@@ -140,8 +140,8 @@ def test_held_out_oncoming_walkers_are_never_walked_into(seed: int) -> None:
 
 def _out_of_the_lane(walker_v: tuple[float, float]) -> tuple[float, float] | None:
     """Commit to a walker with the robot in their lane, then (within ``hold``) ask again
-    with the robot out of it on the side chosen (0.85 m off the line, beyond keep +
-    RELEASE); the person is 2.2 m to the -y side, walking +x at 1 m/s."""
+    with the robot out of it on the side chosen (1.0 m off the line, beyond keep +
+    RELEASE + margin); the person is 2.2 m to the -y side, walking +x at 1 m/s."""
     gw = _rule()
     person = PersonState(0.0, -2.2, 0.0, 1.0, 0.0)
     u = np.array(walker_v) / np.hypot(*walker_v)
@@ -149,7 +149,7 @@ def _out_of_the_lane(walker_v: tuple[float, float]) -> tuple[float, float] | Non
     walker = np.array([[*(start - 2.5 * u), *walker_v, 0.25]])
     assert gw.step(0.0, Pose(*start, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE) is not None
     assert gw._side in (1, -1)
-    out = start + gw._side * 0.85 * np.array([-u[1], u[0]])
+    out = start + gw._side * 1.0 * np.array([-u[1], u[0]])
     walker = walker + np.array([[*(0.1 * np.array(walker_v)), 0.0, 0.0, 0.0]])
     return gw.step(0.1, Pose(*out, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE)
 

@@ -234,7 +234,10 @@ class GiveWay:
         if side == 0:
             return robot.x + ux * width, robot.y + uy * width
         off = nx * (robot.x - x) + ny * (robot.y - y)  # the robot's offset left of the walker's line
-        d = side * (width + (0.0 if squeeze else RELEASE)) - off
+        # walking on with the person toward the walker (a pair meeting them), the closing
+        # speed is the sum of both: the way out keeps the margin twice
+        toward = not squeeze and reverse is not None and self._pv[0] * ux + self._pv[1] * uy < 0.0
+        d = side * (width + (0.0 if squeeze else RELEASE) + (self.p.margin if toward else 0.0)) - off
         out = d * side < 0.0
         if out:
             d = 0.0  # already out on this side: wait here

@@ -147,11 +147,11 @@ def _out_of_the_lane(walker_v: tuple[float, float]) -> tuple[float, float] | Non
     u = np.array(walker_v) / np.hypot(*walker_v)
     start = np.array([1.0, 0.0])
     walker = np.array([[*(start - 2.5 * u), *walker_v, 0.25]])
-    assert gw.step(0.0, Pose(*start, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE) is not None
+    assert gw.step(0.0, Pose(float(start[0]), float(start[1]), 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE) is not None
     assert gw._side in (1, -1)
     out = start + gw._side * 1.0 * np.array([-u[1], u[0]])
     walker = walker + np.array([[*(0.1 * np.array(walker_v)), 0.0, 0.0, 0.0]])
-    return gw.step(0.1, Pose(*out, 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE)
+    return gw.step(0.1, Pose(float(out[0]), float(out[1]), 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE)
 
 def test_out_of_an_oncoming_walkers_lane_it_keeps_the_persons_pace() -> None:
     """A pair gives way together: out of the lane of a walker coming along the pair's

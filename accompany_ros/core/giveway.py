@@ -246,7 +246,13 @@ class GiveWay:
             # out of the lane: keep pace with the person along it (a pair gives way
             # together), never across it; 1/K_V ahead, so the drive matches their speed
             a = (self._pv[0] * ux + self._pv[1] * uy) / K_V
-            return robot.x + a * ux, robot.y + a * uy
+            px, py = robot.x + a * ux, robot.y + a * uy
+            # only onto ground no walker's lane takes within the horizon (in a crowd,
+            # another walker's lane may lie ahead): else wait here
+            tc, miss = closest_approach(m, Pose(px, py, robot.th), 0.0, self.p.horizon)
+            if abs(a) > 1e-9 and np.any((tc > 0.0) & (miss < keep + RELEASE)):
+                return robot.x, robot.y
+            return px, py
         along = 0.0 if reverse is None else abs(d) * min(1.0, s / max(drive, 1e-3))
         return robot.x + d * nx + along * ux, robot.y + d * ny + along * uy
 

@@ -19,15 +19,17 @@ on their predicted paths, not on any one place:
   lane (a base turning on the way does not keep to the diagonal) against where the
   person will be by then, comes within ``person_min + PERSON_MARGIN`` of them. Of the sides left the robot takes the one it reaches first
   (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
-  backward). Already outside the lane it waits where it is (slowing and stopping for a
-  walker crossing ahead). With both sides refused it backs off along the walker's
+  backward). Already outside the lane it keeps the person's pace along the lane (a
+  pair gives way together; never across it, so it waits for a walker crossing ahead,
+  and only onto ground no walker's lane takes within ``horizon``). Walking on toward a
+  walker, the way out keeps ``margin`` twice (the closing speed is both speeds). With both sides refused it backs off along the walker's
   direction, and with that refused too it stops;
 * the side (and forward or backward) is chosen once per walker and kept, like BD's
   passing side (a side that flips midway walks the robot back into the lane), as long
   as its way out stays free by the rules above (a walker who swerves the same way);
 * **release**: the walker has passed (their closest approach to the standing robot is
-  behind them), or neither the robot standing where it is nor its desired pose is in
-  their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
+  behind them), or neither the robot standing where it is nor its desired pose
+  (walking on with the person) is in their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
 
 While it acts the controller publishes this command instead of the follower's (the
 formation counts the time as forced, and the way back beside as for tandem); the

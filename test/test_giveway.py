@@ -103,7 +103,9 @@ def _standing_person_run(tmp: Path, walker_y: float, sensing: str, give_way: boo
 @pytest.mark.parametrize("sensing", ["centres", "scan"])
 def test_a_walker_heading_for_the_robot_is_given_way(tmp_path: Path, sensing: str) -> None:
     """The robot stands beside a standing person; a walker who does not swerve walks
-    along the robot's line. Without the rule the robot stays and is walked into."""
+    along the robot's line. Without the rule, seen by a laser, the robot stays and is
+    walked into (with exact centres BD alone swerves in time since its zero-distance
+    guard, so the counterfactual is checked with the scan only)."""
     tr = _standing_person_run(tmp_path, 1.0, sensing, True)
     m = tr.metrics()
     assert m.collisions == 0
@@ -112,7 +114,8 @@ def test_a_walker_heading_for_the_robot_is_given_way(tmp_path: Path, sensing: st
     assert m.t_forced > 0.0  # the time it was away counts as forced
     end = np.hypot(tr.robot[-1, 0] - tr.person[-1, 0], tr.robot[-1, 1] - tr.person[-1, 1])
     assert abs(end - 1.0) < 0.5  # back near the person (a standing target is held within 0.5 m)
-    assert _standing_person_run(tmp_path, 1.0, sensing, False).metrics().collisions > 0
+    if sensing == "scan":
+        assert _standing_person_run(tmp_path, 1.0, sensing, False).metrics().collisions > 0
 
 
 def test_a_walker_passing_clear_is_not_given_way(tmp_path: Path) -> None:
@@ -133,3 +136,33 @@ def test_held_out_oncoming_walkers_are_never_walked_into(seed: int) -> None:
     assert m.collisions == 0
     assert m.min_bystander_distance >= 0.2
     assert m.min_person_distance >= 0.45
+
+
+def _out_of_the_lane(walker_v: tuple[float, float]) -> tuple[float, float] | None:
+    """Commit to a walker with the robot in their lane, then (within ``hold``) ask again
+    with the robot out of it on the side chosen (1.0 m off the line, beyond keep +
+    RELEASE + margin); the person is 2.2 m to the -y side, walking +x at 1 m/s."""
+    gw = _rule()
+    person = PersonState(0.0, -2.2, 0.0, 1.0, 0.0)
+    u = np.array(walker_v) / np.hypot(*walker_v)
+    start = np.array([1.0, 0.0])
+    walker = np.array([[*(start - 2.5 * u), *walker_v, 0.25]])
+    assert gw.step(0.0, Pose(float(start[0]), float(start[1]), 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE) is not None
+    assert gw._side in (1, -1)
+    out = start + gw._side * 1.0 * np.array([-u[1], u[0]])
+    walker = walker + np.array([[*(0.1 * np.array(walker_v)), 0.0, 0.0, 0.0]])
+    return gw.step(0.1, Pose(float(out[0]), float(out[1]), 0.0), (0.0, 0.0), person, Pose(0.0, -1.2, 0.0), walker, NONE)
+
+def test_out_of_an_oncoming_walkers_lane_it_keeps_the_persons_pace() -> None:
+    """A pair gives way together: out of the lane of a walker coming along the pair's
+    line the robot walks on with the person along the lane (1/K_V ahead: at their speed)
+    instead of standing while the person walks away from it."""
+    cmd = _out_of_the_lane((-1.2, 0.0))
+    assert cmd is not None and cmd[0] == pytest.approx(1.0, abs=0.05) and abs(cmd[1]) < 0.1
+
+
+def test_out_of_a_crossing_walkers_lane_it_does_not_walk_back_into_it() -> None:
+    """The person's pace counts only along the walker's lane: for a walker crossing the
+    pair's line the person's velocity is across the lane, so the robot waits outside it."""
+    cmd = _out_of_the_lane((0.0, -1.2))
+    assert cmd is not None and abs(cmd[0]) < 0.05

@@ -19,15 +19,17 @@ on their predicted paths, not on any one place:
   lane (a base turning on the way does not keep to the diagonal) against where the
   person will be by then, comes within ``person_min + PERSON_MARGIN`` of them. Of the sides left the robot takes the one it reaches first
   (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
-  backward). Already outside the lane it waits where it is (slowing and stopping for a
-  walker crossing ahead). With both sides refused it backs off along the walker's
+  backward). Already outside the lane it keeps the person's pace along the lane (a
+  pair gives way together; never across it, so it waits for a walker crossing ahead,
+  and only onto ground no walker's lane takes within ``horizon``). Walking on toward a
+  walker, the way out keeps ``margin`` twice (the closing speed is both speeds). With both sides refused it backs off along the walker's
   direction, and with that refused too it stops;
 * the side (and forward or backward) is chosen once per walker and kept, like BD's
   passing side (a side that flips midway walks the robot back into the lane), as long
   as its way out stays free by the rules above (a walker who swerves the same way);
 * **release**: the walker has passed (their closest approach to the standing robot is
-  behind them), or neither the robot standing where it is nor its desired pose is in
-  their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
+  behind them), or neither the robot standing where it is nor its desired pose
+  (walking on with the person) is in their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
 
 While it acts the controller publishes this command instead of the follower's (the
 formation counts the time as forced, and the way back beside as for tandem); the
@@ -99,6 +101,17 @@ def arc_approach(movers: Array, robot: Pose, v: float, w: float, horizon: float)
     return ts[k], d[np.arange(len(m)), k]
 
 
+def moving_approach(movers: Array, pose: Pose, vel: tuple[float, float], horizon: float) -> tuple[Array, Array]:
+    """As :func:`closest_approach`, for a point at ``pose`` moving with velocity ``vel``
+    (m/s, world frame): the desired pose beside the person walks on with the person."""
+    m = np.asarray(movers, dtype=float)
+    rx, ry = m[:, 0] - pose.x, m[:, 1] - pose.y
+    wx, wy = m[:, 2] - vel[0], m[:, 3] - vel[1]
+    ww = np.maximum(wx * wx + wy * wy, 1e-9)
+    tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
+    return tc, np.hypot(rx + wx * tc, ry + wy * tc)
+
+
 def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
     """Distance of points (px, py) to the segment a -> b."""
     ex, ey = bx - ax, by - ay
@@ -126,6 +139,7 @@ class GiveWay:
         self._side: int | None = None
         self._reverse = self._squeeze = False
         self._trial_side = 0  # the side being judged by _commit
+        self._pv = (0.0, 0.0)  # the person's velocity: the pair gives way together
 
     def _walkers(self, movers: Array | None) -> Array:
         if movers is None or len(movers) == 0:
@@ -139,6 +153,7 @@ class GiveWay:
         None when the follower drives."""
         p = self.p
         m = self._walkers(movers)
+        self._pv = (person.vx, person.vy)
         if not p.enabled or (len(m) == 0 and not self.active):
             self.reset()
             return None
@@ -148,7 +163,7 @@ class GiveWay:
         if self.active:
             # still in the way: the robot standing here, or its desired pose, within the lane
             tc0, miss0 = closest_approach(m, robot, 0.0, p.horizon)
-            tcd, missd = closest_approach(m, desired, 0.0, p.horizon)
+            tcd, missd = moving_approach(m, desired, self._pv, p.horizon)
             threat |= ((tc0 > 0.0) & (miss0 < keep + RELEASE)) | ((tcd > 0.0) & (missd < keep))
         if threat.any():
             self._until = t + p.hold
@@ -221,10 +236,25 @@ class GiveWay:
         if side == 0:
             return robot.x + ux * width, robot.y + uy * width
         off = nx * (robot.x - x) + ny * (robot.y - y)  # the robot's offset left of the walker's line
-        d = side * (width + (0.0 if squeeze else RELEASE)) - off
-        if d * side < 0.0:
+        # walking on with the person toward the walker (a pair meeting them), the closing
+        # speed is the sum of both: the way out keeps the margin twice
+        toward = not squeeze and reverse is not None and self._pv[0] * ux + self._pv[1] * uy < 0.0
+        d = side * (width + (0.0 if squeeze else RELEASE) + (self.p.margin if toward else 0.0)) - off
+        out = d * side < 0.0
+        if out:
             d = 0.0  # already out on this side: wait here
         drive = self.p.reverse_speed if reverse else self.p.speed
+        if out and reverse is not None:
+            # out of the lane: keep pace with the person along it (a pair gives way
+            # together), never across it; 1/K_V ahead, so the drive matches their speed
+            a = (self._pv[0] * ux + self._pv[1] * uy) / K_V
+            px, py = robot.x + a * ux, robot.y + a * uy
+            # only onto ground no walker's lane takes within the horizon (in a crowd,
+            # another walker's lane may lie ahead): else wait here
+            tc, miss = closest_approach(m, Pose(px, py, robot.th), 0.0, self.p.horizon)
+            if abs(a) > 1e-9 and np.any((tc > 0.0) & (miss < keep + RELEASE)):
+                return robot.x, robot.y
+            return px, py
         along = 0.0 if reverse is None else abs(d) * min(1.0, s / max(drive, 1e-3))
         return robot.x + d * nx + along * ux, robot.y + d * ny + along * uy
 
@@ -291,7 +321,9 @@ class GiveWay:
         if dist < ARRIVED:
             return 0.0, 0.0
         a = math.atan2(dy, dx)
-        if self._reverse:
+        # backward only to a way out behind the robot (out of the lane and keeping pace
+        # with the person, the way out is ahead of it)
+        if self._reverse and math.cos(a - robot.th) < 0.0:
             err = wrap(a - robot.th - math.pi)
             return -min(self.p.reverse_speed, K_V * dist) * max(math.cos(err), 0.0), K_W * err
         err = wrap(a - robot.th)

@@ -157,7 +157,10 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     out = tmp_path / "out"
     cmd = [str(Path(sys.executable).parent / "accompany"), "sweep", str(spec), "--out", str(out), "--workers", "2"]
     # own process group: SIGINT to the group is what Ctrl-C on a terminal does
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    # and SIGINT at its default: a test run started in the background (``make test &``)
+    # inherits SIGINT ignored, and Python then never raises KeyboardInterrupt
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     end = time.monotonic() + 120.0
     while p.poll() is None and not list(out.glob("part-*.parquet")) and time.monotonic() < end:
         time.sleep(0.05)

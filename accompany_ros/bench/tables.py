@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -46,6 +47,7 @@ from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial
 from accompany_ros.core.params import METHODS, ControllerConfig, config_dir, load_params_file
 from accompany_ros.sim.runner import SENSING, run, run_sensing
 from accompany_ros.sim.scenario import Scenario
+from accompany_ros.sim.trials import ObstacleTrials
 
 PAPER_TABLE3 = {
     ("straight", "admittance"): (0.010, 0.042, 0.032, 0.002, 0.005, 0.0),
@@ -183,11 +185,24 @@ def snap_paper_placements(cfg: ControllerConfig) -> list[tuple[float, float]]:
 
 
 def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
+    """One trial as a full run of the walk (the reference :func:`_fast_trial` is checked against)."""
     cfg, (x, y), accel = job
     obs = np.array([[x, y, OBSTACLE_RADIUS]])
     sc = figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
     log = run(sc, cfg, accel_limit=accel)
     return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius)
+
+
+@functools.lru_cache(maxsize=16)
+def _trials(cfg: ControllerConfig, accel: bool) -> ObstacleTrials:
+    """The figure-8's obstacle-free walk for ``cfg``, once per process."""
+    return ObstacleTrials(figure8_scenario((0.0, cfg.rho_d, 0.0)), cfg, accel)
+
+
+def _fast_trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
+    """One trial's verdict, simulated only where its post matters (:mod:`accompany_ros.sim.trials`)."""
+    cfg, (x, y), accel = job
+    return _trials(cfg, accel).verdict((x, y, OBSTACLE_RADIUS))
 
 
 def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress: bool,
@@ -203,7 +218,7 @@ def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress
     for m, c in configs.items():
         jobs += [(m, "random", (c, p, True)) for p in placements]
         jobs += [(m, "paper", (c, p, True)) for p in paper]
-    verdicts = _pool_map(_trial, [j[2] for j in jobs], workers, progress, "table4")
+    verdicts = _pool_map(_fast_trial, [j[2] for j in jobs], workers, progress, "table4")
     for m in methods:
         vs = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "random"]
         pv = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"]

@@ -143,26 +143,28 @@ class Formation:
         n = len(ppath) + 1
         return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
 
-    def _in_reach(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The obstacles that can block the slot on either side (an exact pre-filter:
-        :meth:`_slots_blocked` says the same with only these, and with none needs no
-        prediction).
-
-        Every segment the slot check tests lies in one of two discs: the predicted walk
-        (samples up to the horizon, each no farther along the arc than half of it from
-        the arc's midpoint) with the slot rho_d beside it; and round the person, the
-        robot's way to the slot now. An obstacle outside both plus the clearance (and
-        REACH_SLACK for rounding) flips no result."""
-        n = len(obstacles)
-        if n == 0:
-            return obstacles
+    def reach(self, person: PersonState, robot: Pose) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The two discs (x, y, radius) every segment of the slot check lies in: the
+        predicted walk (samples up to the horizon, each no farther along the arc than half
+        of it from the arc's midpoint) with the slot rho_d beside it; and round the person,
+        the robot's way to the slot now, both grown by the clearance (and REACH_SLACK for
+        rounding). An obstacle whose edge is outside both flips no result of the check."""
         speed = math.hypot(person.vx, person.vy)
         half = 0.5 * (self.p.lookahead if speed > WALKING else 0.0)
         clearance = self.robot_radius + self.p.margin + REACH_SLACK
         mx, my = _walk_point(person, speed, half)
         walk = speed * (half + 1e-9) + self.rho_d + clearance
         here = max(math.hypot(robot.x - person.x, robot.y - person.y), self.rho_d) + clearance
-        px, py = person.x, person.y
+        return (mx, my, walk), (person.x, person.y, here)
+
+    def _in_reach(self, person: PersonState, robot: Pose, obstacles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The obstacles that can block the slot on either side (an exact pre-filter:
+        :meth:`_slots_blocked` says the same with only these, and with none needs no
+        prediction): those reaching into one of the discs of :meth:`reach`."""
+        n = len(obstacles)
+        if n == 0:
+            return obstacles
+        (mx, my, walk), (px, py, here) = self.reach(person, robot)
         if n <= FEW_ROWS:
             keep = [i for i, (ox, oy, r) in enumerate(obstacles.tolist())
                     if math.hypot(ox - mx, oy - my) - r < walk or math.hypot(ox - px, oy - py) - r < here]

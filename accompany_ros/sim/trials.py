@@ -1,0 +1,141 @@
+"""Many one-obstacle trials of one walk, each simulated only where its obstacle matters.
+
+Table 4 runs the same figure-8 thousands of times, each with one post on the path. Until
+the post comes within reach of anything in the controller, a trial is step for step the
+walk without it; once the robot is past it, back beside the person and out of its reach
+for the rest of the walk, the verdict (:func:`~accompany_ros.core.metrics.trial_verdict`)
+cannot change. :class:`ObstacleTrials` therefore runs the obstacle-free walk once, keeps a
+snapshot of the controller and the base every SNAPSHOT_EVERY steps, and simulates each
+trial from the last snapshot before its post comes within reach until its verdict is settled.
+
+Within reach, at a step of the obstacle-free walk, means any of (edge of the post to):
+
+* the formation's slot-check discs (:meth:`~accompany_ros.core.formation.Formation.reach`,
+  an exact pre-filter of the only obstacle test the formation makes);
+* the robot's footprint within the largest influence distance of BD, APF and VSM;
+* the person within the farthest the desired pose can be from them (rho_d beside, or the
+  tandem distance behind) plus the robot's footprint and the target margin (the target
+  shaping of :func:`~accompany_ros.core.avoidance.clear_target`);
+
+each grown by MARGIN. Before the first such step the obstacle-free walk *is* the trial
+(checked bit for bit by ``test/test_trials.py``), so the trial starts from its snapshot.
+
+Settled, at a step j of the trial: the closest approach so far has been followed by the
+held return of the verdict (its t_return is known), and for every later step of the
+obstacle-free walk the post is out of reach as above with the robot taken up to
+``dev + DEVIATION`` farther off than the obstacle-free robot (``dev`` its distance at j), and
+the obstacle-free robot stays farther than that from the post than the trial's closest
+approach so far. The rest of the trial is then obstacle-free control from a state near
+the obstacle-free walk's: no closer approach, no other return time. A trial that never
+settles runs to the end of the walk. The verdicts equal those of full runs (the test
+compares every field of both on random and paper placements for every method).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.metrics import TrialVerdict, trial_verdict
+from accompany_ros.core.params import ControllerConfig
+from accompany_ros.sim.runner import InProcessRun
+from accompany_ros.sim.scenario import Scenario
+
+#: steps between snapshots of the obstacle-free walk
+SNAPSHOT_EVERY = 25
+#: m, extra distance on every reach test
+MARGIN = 0.5
+#: m, how much farther the trial's robot may drift from the obstacle-free one after the settling step
+DEVIATION = 0.5
+#: steps between the settling checks
+CHECK_EVERY = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class _Reach:
+    """Per step of the obstacle-free walk: the reach discs and the robot's position."""
+
+    walk: NDArray[np.float64]  # (N, 3) formation walk disc x, y, radius
+    here: NDArray[np.float64]  # (N, 3) formation disc round the person, radius without the robot term
+    robot_dist: NDArray[np.float64]  # (N,) robot-person distance
+    person: NDArray[np.float64]  # (N, 2)
+    robot: NDArray[np.float64]  # (N, 2)
+
+
+class ObstacleTrials:
+    """The trials of ``scenario`` (without obstacles of its own) with one obstacle each."""
+
+    def __init__(self, scenario: Scenario, cfg: ControllerConfig, accel_limit: bool | None = None) -> None:
+        if len(scenario.obstacles) or len(scenario.walls) or scenario.pedestrians or scenario.sensing.obstacles != "centres":
+            raise ValueError("ObstacleTrials needs a scenario without obstacles, walls or bystanders, sensing centres")
+        self.scenario, self.cfg, self.accel_limit = scenario, cfg, accel_limit
+        sim = InProcessRun(scenario, cfg, accel_limit=accel_limit)
+        self.n, self.dt = sim.n, sim.dt
+        self.snapshots: dict[int, tuple[object, object]] = {}
+        rows, walk, here, dist = [], [], [], []
+        formation = sim.ctrl.formation
+        for i in range(sim.n):
+            if i % SNAPSHOT_EVERY == 0:
+                self.snapshots[i] = copy.deepcopy((sim.ctrl, sim.robot))
+            person, pose = sim.person_model.state(i * sim.dt), sim.robot.pose
+            w, h = formation.reach(person, pose)
+            walk.append(w)
+            here.append(h)
+            dist.append(math.hypot(pose.x - person.x, pose.y - person.y))
+            rows.append(sim.step(i))
+        self.log = np.array(rows, dtype=float)
+        hr = np.array(here)
+        hr[:, 2] -= np.maximum(np.array(dist), sim.cfg.rho_d)  # the robot term, added back per test
+        self.reach = _Reach(np.array(walk), hr, np.array(dist), self.log[:, 4:6], self.log[:, 1:3])
+        c = sim.cfg
+        self.influence = max(c.bd.d_s, c.apf.d0, c.vsm_avoid.d_s) + c.robot_radius + MARGIN
+        self.target_reach = max(c.rho_d, c.formation.tandem_distance) + c.robot_radius + c.target_margin + MARGIN
+
+    def _within(self, o: NDArray[np.float64], slack: float) -> NDArray[np.bool_]:
+        """Per step of the obstacle-free walk: the obstacle ``o`` (x, y, r) within reach,
+        with the robot up to ``slack`` farther off than the obstacle-free one."""
+        x, y, r = (float(v) for v in o)
+        rc = self.reach
+        walk = np.hypot(rc.walk[:, 0] - x, rc.walk[:, 1] - y) - r < rc.walk[:, 2] + MARGIN
+        here_r = rc.here[:, 2] + np.maximum(rc.robot_dist + slack, self.cfg.rho_d) + MARGIN
+        d_person = np.hypot(rc.person[:, 0] - x, rc.person[:, 1] - y) - r
+        robot = np.hypot(rc.robot[:, 0] - x, rc.robot[:, 1] - y) - r - slack < self.influence
+        return walk | (d_person < here_r) | (d_person < self.target_reach) | robot
+
+    def verdict(self, obstacle: tuple[float, float, float]) -> TrialVerdict:
+        """The verdict of the trial with ``obstacle`` (x, y, r), as
+        :func:`~accompany_ros.core.metrics.trial_verdict` gives it on the full run."""
+        obs = np.array([obstacle], dtype=float)
+        near = np.flatnonzero(self._within(obs[0], 0.0))
+        first = int(near[0]) if len(near) else self.n
+        start = (min(first, self.n - 1) // SNAPSHOT_EVERY) * SNAPSHOT_EVERY
+        sim = InProcessRun(self.scenario.with_obstacles(obs), self.cfg, accel_limit=self.accel_limit)
+        sim.ctrl, sim.robot = copy.deepcopy(self.snapshots[start])  # type: ignore[assignment]
+        log = np.empty_like(self.log)
+        log[:start] = self.log[:start]
+        ref_clear = clearance(self.log[:, 1:3], obs, self.cfg.robot_radius)
+        rr = self.cfg.robot_radius
+        j = start
+        while j < self.n:
+            log[j] = sim.step(j)
+            j += 1
+            if j < self.n and j > first and (j - first) % CHECK_EVERY == 0 and self._settled(log, j, obs, ref_clear, rr):
+                break
+        part = log[:j]
+        return trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs, rr)
+
+    def _settled(self, log: NDArray[np.float64], j: int, obs: NDArray[np.float64],
+                 ref_clear: NDArray[np.float64], rr: float) -> bool:
+        dev = float(np.hypot(*(log[j - 1, 1:3] - self.log[j - 1, 1:3])))
+        slack = dev + DEVIATION
+        part = log[:j]
+        closest = float(np.min(clearance(part[:, 1:3], obs, rr)))
+        if np.min(ref_clear[j:]) - slack <= closest or self._within(obs[0], slack)[j:].any():
+            return False
+        v = trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs, rr)
+        return math.isfinite(v.t_return)

@@ -9,6 +9,7 @@ beta_d = 0.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -91,12 +92,19 @@ def pose_error(robot: Pose, target: Pose) -> tuple[float, float, float]:
     return robot.x - target.x, robot.y - target.y, wrap(robot.th - target.th)
 
 
-def predict(person: PersonState, side: str, rho_d: float, horizon: float, step: float
-            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The person's and the desired pose's positions over the next ``horizon`` seconds,
-    walking on at the current speed and turn rate (a constant-turn prediction)."""
-    speed = math.hypot(person.vx, person.vy)
+@functools.lru_cache(maxsize=32)
+def _sample_times(horizon: float, step: float) -> NDArray[np.float64]:
     ts = np.arange(0.0, horizon + 1e-9, step)
+    ts.flags.writeable = False  # shared by every call
+    return ts
+
+
+def predict_walk(person: PersonState, horizon: float, step: float
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The person's positions x, y and walking directions th over the next ``horizon``
+    seconds, walking on at the current speed and turn rate (a constant-turn prediction)."""
+    speed = math.hypot(person.vx, person.vy)
+    ts = _sample_times(horizon, step)
     th = person.th + person.w * ts
     if abs(person.w) > 1e-6:
         x = person.x + speed / person.w * (np.sin(th) - math.sin(person.th))
@@ -104,5 +112,19 @@ def predict(person: PersonState, side: str, rho_d: float, horizon: float, step: 
     else:
         x = person.x + speed * ts * math.cos(person.th)
         y = person.y + speed * ts * math.sin(person.th)
+    return x, y, th
+
+
+def slots(x: NDArray[np.float64], y: NDArray[np.float64], th: NDArray[np.float64], side: str, rho_d: float
+          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """X_d's positions (x, y) beside the walk of :func:`predict_walk` on ``side``."""
     a = th + alpha_desired(side)
-    return np.column_stack([x, y]), np.column_stack([x + rho_d * np.cos(a), y + rho_d * np.sin(a)])
+    return x + rho_d * np.cos(a), y + rho_d * np.sin(a)
+
+
+def predict(person: PersonState, side: str, rho_d: float, horizon: float, step: float
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The person's and the desired pose's positions, (K, 2) each, over the next
+    ``horizon`` seconds (:func:`predict_walk`, :func:`slots`)."""
+    x, y, th = predict_walk(person, horizon, step)
+    return np.column_stack([x, y]), np.column_stack(slots(x, y, th, side, rho_d))

@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict
+from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict_walk, slots
 from accompany_ros.core.params import FormationParams
 
 #: the person's trail is kept at this spacing (m) ...
@@ -64,6 +64,13 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     ``clearance`` of the slot or of the segment person -> slot."""
     if len(obstacles) == 0:
         return np.zeros(len(slot_xy), dtype=bool)
+    if len(obstacles) == 1:  # the same arithmetic on 1-D arrays, without broadcasting's overhead
+        ox, oy, r = obstacles[0].tolist()
+        ax, ay = person_xy[:, 0], person_xy[:, 1]
+        abx, aby = slot_xy[:, 0] - ax, slot_xy[:, 1] - ay
+        den = np.maximum(abx * abx + aby * aby, 1e-12)
+        u = np.minimum(np.maximum(((ox - ax) * abx + (oy - ay) * aby) / den, 0.0), 1.0)
+        return np.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance
     a = person_xy[:, None, :]
     ab = (slot_xy - person_xy)[:, None, :]
     c = obstacles[None, :, :2]
@@ -126,21 +133,34 @@ class Formation:
         self.blend = 1.0  # 1 beside, 0 in tandem; moves at 1 / shift_time per second
         self.t_prev: float | None = None
 
+    def slot_segments(self, person: PersonState, robot: Pose) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+        """The slot check's segments (starts, ends) and n: rows [0, n) are the own side's
+        (the person's predicted walk to the slot beside it, then the robot to the slot
+        now), rows [n, 2n) the other side's, in that order."""
+        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
+        x, y, th = predict_walk(person, horizon, CHECK_STEP)
+        k = len(x)
+        n = k + 1
+        # the robot has to get to the slot too: from behind a doorway the person has just
+        # walked through, the slot beyond it is free but out of reach
+        starts = np.empty((2 * n, 2))
+        starts[:k, 0], starts[:k, 1] = x, y
+        starts[k] = robot.x, robot.y
+        starts[n:] = starts[:n]
+        ends = np.empty_like(starts)
+        for i, side in ((0, self.side), (n, OTHER[self.side])):
+            sx, sy = slots(x, y, th, side, self.rho_d)
+            ends[i:i + k, 0], ends[i:i + k, 1] = sx, sy
+            ends[i + k] = sx[0], sy[0]
+        return starts, ends, n
+
     def _slots_blocked(self, person: PersonState, robot: Pose,
                        obstacles: NDArray[np.float64]) -> tuple[bool, bool, bool]:
         """(own slot blocked anywhere over the lookahead, own slot blocked where it is now,
         the other side's slot blocked anywhere over the lookahead); both sides in one
         :func:`blocked` call."""
-        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
-        ppath, own = predict(person, self.side, self.rho_d, horizon, CHECK_STEP)
-        other = predict(person, OTHER[self.side], self.rho_d, horizon, CHECK_STEP)[1]
-        # the robot has to get to the slot too: from behind a doorway the person has just
-        # walked through, the slot beyond it is free but out of reach
-        here = [[robot.x, robot.y]]
-        starts = np.vstack([ppath, here, ppath, here])
-        ends = np.vstack([own, own[:1], other, other[:1]])
+        starts, ends, n = self.slot_segments(person, robot)
         b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
-        n = len(ppath) + 1
         return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
 
     def reach(self, person: PersonState, robot: Pose) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -214,15 +234,24 @@ class Formation:
         if not self.tandem or len(obstacles) == 0:
             return obstacles
         pts = [(person.x, person.y)]
+        rx, ry, reach = robot.x, robot.y, self.p.tandem_distance * 2
         for x, y in reversed(self.trail):
             pts.append((x, y))
-            if math.hypot(x - robot.x, y - robot.y) < TRAIL_STEP * 2 or len(pts) * TRAIL_STEP > self.p.tandem_distance * 2:
+            if math.hypot(x - rx, y - ry) < TRAIL_STEP * 2 or len(pts) * TRAIL_STEP > reach:
                 break
         pts.append((robot.x, robot.y))
         path = np.array(pts)
+        a = path[:-1]
+        if len(obstacles) == 1:  # as below on 1-D arrays
+            ox1, oy1, r1 = obstacles[0].tolist()
+            ax1, ay1 = a[:, 0], a[:, 1]
+            ex1, ey1 = path[1:, 0] - ax1, path[1:, 1] - ay1
+            u1 = np.minimum(np.maximum(((ox1 - ax1) * ex1 + (oy1 - ay1) * ey1)
+                                       / np.maximum(ex1 * ex1 + ey1 * ey1, 1e-12), 0.0), 1.0)
+            near = float(np.hypot(ox1 - ax1 - u1 * ex1, oy1 - ay1 - u1 * ey1).min()) - r1 < self.robot_radius
+            return obstacles if near else obstacles[:0]
         # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
         # element-wise arithmetic as one segment at a time
-        a = path[:-1]
         ax, ay = a[:, :1], a[:, 1:]
         e = path[1:] - a
         ex, ey = e[:, :1], e[:, 1:]

@@ -41,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.avoidance import clearance
-from accompany_ros.core.metrics import TrialVerdict, trial_verdict
+from accompany_ros.core.formation import blocked
+from accompany_ros.core.metrics import RETURN_HOLD, TrialVerdict, trial_verdict
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.sim.runner import InProcessRun
 from accompany_ros.sim.scenario import Scenario
@@ -49,11 +50,11 @@ from accompany_ros.sim.scenario import Scenario
 #: steps between snapshots of the obstacle-free walk
 SNAPSHOT_EVERY = 25
 #: m, extra distance on every reach test
-MARGIN = 0.5
+MARGIN = 0.1
 #: m, how much farther the trial's robot may drift from the obstacle-free one after the settling step
-DEVIATION = 0.5
+DEVIATION = 0.3
 #: steps between the settling checks
-CHECK_EVERY = 10
+CHECK_EVERY = 25
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +66,26 @@ class _Reach:
     robot_dist: NDArray[np.float64]  # (N,) robot-person distance
     person: NDArray[np.float64]  # (N, 2)
     robot: NDArray[np.float64]  # (N, 2)
+    starts: NDArray[np.float64]  # (N, M, 2) the slot check's segments, both sides, padded to M rows
+    ends: NDArray[np.float64]  # (N, M, 2)
+    robot_row: NDArray[np.bool_]  # (N, M) rows that start at the robot
+
+
+def _padded(segs: list[tuple[NDArray[np.float64], NDArray[np.float64], int]]
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """The slot check's per-step segments in (N, M, 2) arrays, each side's rows padded
+    with copies of its robot row (a repeated segment changes no "any")."""
+    m = max(n for _, _, n in segs)
+    starts = np.empty((len(segs), 2 * m, 2))
+    ends = np.empty_like(starts)
+    robot = np.zeros((len(segs), 2 * m), dtype=bool)
+    for k, (st, en, n) in enumerate(segs):
+        for side in (0, 1):
+            idx = [side * n + min(j, n - 1) for j in range(m)]
+            starts[k, side * m:(side + 1) * m] = st[idx]
+            ends[k, side * m:(side + 1) * m] = en[idx]
+            robot[k, side * m + n - 1:(side + 1) * m] = True
+    return starts, ends, robot
 
 
 class ObstacleTrials:
@@ -77,7 +98,7 @@ class ObstacleTrials:
         sim = InProcessRun(scenario, cfg, accel_limit=accel_limit)
         self.n, self.dt = sim.n, sim.dt
         self.snapshots: dict[int, tuple[object, object]] = {}
-        rows, walk, here, dist = [], [], [], []
+        rows, walk, here, dist, segs = [], [], [], [], []
         formation = sim.ctrl.formation
         for i in range(sim.n):
             if i % SNAPSHOT_EVERY == 0:
@@ -87,25 +108,38 @@ class ObstacleTrials:
             walk.append(w)
             here.append(h)
             dist.append(math.hypot(pose.x - person.x, pose.y - person.y))
+            segs.append(formation.slot_segments(person, pose))
             rows.append(sim.step(i))
         self.log = np.array(rows, dtype=float)
         hr = np.array(here)
         hr[:, 2] -= np.maximum(np.array(dist), sim.cfg.rho_d)  # the robot term, added back per test
-        self.reach = _Reach(np.array(walk), hr, np.array(dist), self.log[:, 4:6], self.log[:, 1:3])
+        self.reach = _Reach(np.array(walk), hr, np.array(dist), self.log[:, 4:6], self.log[:, 1:3], *_padded(segs))
         c = sim.cfg
+        self.slot_clearance = c.robot_radius + c.formation.margin + MARGIN
         self.influence = max(c.bd.d_s, c.apf.d0, c.vsm_avoid.d_s) + c.robot_radius + MARGIN
         self.target_reach = max(c.rho_d, c.formation.tandem_distance) + c.robot_radius + c.target_margin + MARGIN
 
-    def _within(self, o: NDArray[np.float64], slack: float) -> NDArray[np.bool_]:
-        """Per step of the obstacle-free walk: the obstacle ``o`` (x, y, r) within reach,
-        with the robot up to ``slack`` farther off than the obstacle-free one."""
+    def _within(self, o: NDArray[np.float64], slack: float, start: int = 0) -> NDArray[np.bool_]:
+        """Per step of the obstacle-free walk from ``start`` on: whether the obstacle ``o`` (x, y, r) can
+        change anything, with the robot up to ``slack`` farther off than the obstacle-free
+        one: it blocks a segment of the formation's slot check (tested where it reaches
+        the check's discs, an exact pre-filter), or is within the avoidance influence of
+        the robot, or within reach of the desired pose."""
         x, y, r = (float(v) for v in o)
-        rc = self.reach
+        rc = _Reach(*(getattr(self.reach, f.name)[start:] for f in dataclasses.fields(_Reach)))
         walk = np.hypot(rc.walk[:, 0] - x, rc.walk[:, 1] - y) - r < rc.walk[:, 2] + MARGIN
         here_r = rc.here[:, 2] + np.maximum(rc.robot_dist + slack, self.cfg.rho_d) + MARGIN
         d_person = np.hypot(rc.person[:, 0] - x, rc.person[:, 1] - y) - r
-        robot = np.hypot(rc.robot[:, 0] - x, rc.robot[:, 1] - y) - r - slack < self.influence
-        return walk | (d_person < here_r) | (d_person < self.target_reach) | robot
+        out = (np.hypot(rc.robot[:, 0] - x, rc.robot[:, 1] - y) - r - slack < self.influence) | \
+            (d_person < self.target_reach)
+        cand = np.flatnonzero((walk | (d_person < here_r)) & ~out)
+        if len(cand):
+            st, en, rob = rc.starts[cand], rc.ends[cand], rc.robot_row[cand]
+            hit = np.zeros(rob.shape, dtype=bool)
+            for rows, clr in ((~rob, self.slot_clearance), (rob, self.slot_clearance + slack)):
+                hit[rows] = blocked(st[rows], en[rows], o[None, :], clr)
+            out[cand] = hit.any(axis=1)
+        return out
 
     def verdict(self, obstacle: tuple[float, float, float]) -> TrialVerdict:
         """The verdict of the trial with ``obstacle`` (x, y, r), as
@@ -118,24 +152,30 @@ class ObstacleTrials:
         sim.ctrl, sim.robot = copy.deepcopy(self.snapshots[start])  # type: ignore[assignment]
         log = np.empty_like(self.log)
         log[:start] = self.log[:start]
-        ref_clear = clearance(self.log[:, 1:3], obs, self.cfg.robot_radius)
         rr = self.cfg.robot_radius
+        # the closest the obstacle-free robot comes from each step on
+        ref_after = np.minimum.accumulate(clearance(self.log[:, 1:3], obs, rr)[::-1])[::-1]
+        ox, oy, orad = obstacle
+        closest, t_closest = math.inf, 0.0
         j = start
         while j < self.n:
-            log[j] = sim.step(j)
+            row = log[j] = sim.step(j)
             j += 1
-            if j < self.n and j > first and (j - first) % CHECK_EVERY == 0 and self._settled(log, j, obs, ref_clear, rr):
+            if (c := math.hypot(row[1] - ox, row[2] - oy) - orad - rr) < closest:
+                closest, t_closest = c, row[0]
+            if j < self.n and j > first and (j - first) % CHECK_EVERY == 0 and \
+                    row[0] >= t_closest + RETURN_HOLD and self._settled(log, j, obs, closest, ref_after):
                 break
         part = log[:j]
         return trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs, rr)
 
-    def _settled(self, log: NDArray[np.float64], j: int, obs: NDArray[np.float64],
-                 ref_clear: NDArray[np.float64], rr: float) -> bool:
-        dev = float(np.hypot(*(log[j - 1, 1:3] - self.log[j - 1, 1:3])))
-        slack = dev + DEVIATION
-        part = log[:j]
-        closest = float(np.min(clearance(part[:, 1:3], obs, rr)))
-        if np.min(ref_clear[j:]) - slack <= closest or self._within(obs[0], slack)[j:].any():
+    def _settled(self, log: NDArray[np.float64], j: int, obs: NDArray[np.float64], closest: float,
+                 ref_after: NDArray[np.float64]) -> bool:
+        """Whether the trial's verdict can no longer change (see the module docstring)."""
+        slack = float(np.hypot(*(log[j - 1, 1:3] - self.log[j - 1, 1:3]))) + DEVIATION
+        if ref_after[j] - slack <= closest:
             return False
-        v = trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs, rr)
-        return math.isfinite(v.t_return)
+        part = log[:j]
+        v = trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs,
+                          self.cfg.robot_radius)
+        return math.isfinite(v.t_return) and not self._within(obs[0], slack, j).any()

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from accompany_ros.core import segments
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import BYSTANDER_RADIUS
-from accompany_ros.sim.person import ETH_UCY_SECONDS_PER_FRAME
+from accompany_ros.sim.person import PersonModelError, read_tracks
 
 Array = NDArray[np.float64]
 
@@ -61,31 +61,28 @@ class Crowd(Protocol):
 
 class ReplayCrowd:
     """ETH/UCY pedestrians replayed; ``shift`` is added to the file's coordinates and
-    time 0 is the file's frame ``frame0``."""
+    time 0 is the file's time ``start`` (s; None: its first frame)."""
 
-    def __init__(self, path: Path, ids: list[int] | None, shift: tuple[float, float], frame0: float | None,
+    def __init__(self, path: Path, ids: list[int] | None, shift: tuple[float, float], start: float | None,
                  exclude: int | None = None) -> None:
         try:
-            data = np.loadtxt(path, ndmin=2)
-        except (OSError, ValueError) as err:
-            raise PedestrianError(f"cannot read pedestrian file {path}: {err}") from err
-        if data.shape[1] < 4:
-            raise PedestrianError(f"{path}: expected 'frame id x y' columns")
-        wanted = np.unique(data[:, 1]) if ids is None else np.asarray(ids, dtype=float)
-        missing = [int(i) for i in wanted if not np.any(data[:, 1] == i)]
+            tracks = read_tracks(path)
+        except PersonModelError as err:
+            raise PedestrianError(str(err)) from err
+        wanted = sorted(tracks) if ids is None else [int(i) for i in ids]
+        missing = [i for i in wanted if i not in tracks]
         if missing:
             raise PedestrianError(f"{path}: no track with id {missing[0]}")
-        f0 = float(data[:, 0].min()) if frame0 is None else frame0
+        t0 = min(ts[0] for ts, _ in tracks.values()) if start is None else start
         self.tracks: list[tuple[Array, Array]] = []
         for i in wanted:
-            if exclude is not None and int(i) == exclude:
+            if i == exclude:
                 continue
-            rows = data[data[:, 1] == i]
-            rows = rows[np.argsort(rows[:, 0])]
-            ts = (rows[:, 0] - f0) * ETH_UCY_SECONDS_PER_FRAME
-            if len(rows) < 2 or ts[-1] < 0.0:  # gone before the run starts
+            ts, xy = tracks[i]
+            ts = ts - t0
+            if len(ts) < 2 or ts[-1] < 0.0:  # gone before the run starts
                 continue
-            self.tracks.append((ts, rows[:, 2:4] + np.asarray(shift)))
+            self.tracks.append((ts, xy + np.asarray(shift)))
         self._now = np.zeros((0, 4))
 
     def step(self, t: float, dt: float, others: Array, walls: Array) -> None:

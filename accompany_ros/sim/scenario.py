@@ -55,7 +55,15 @@ from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.geometry import to_world, wrap
 from accompany_ros.core.params import config_dir
 from accompany_ros.sim.pedestrians import Crowd, ReplayCrowd, SocialForceCrowd
-from accompany_ros.sim.person import PathWalk, PersonModel, ScriptedWalk, StraightWalk, TrackWalk, figure8_points
+from accompany_ros.sim.person import (
+    PathWalk,
+    PersonModel,
+    ScriptedWalk,
+    StraightWalk,
+    TrackWalk,
+    figure8_points,
+    read_tracks,
+)
 from accompany_ros.sim.walks import PausedWalk, waypoint_path
 
 
@@ -250,15 +258,16 @@ class Scenario:
         return out
 
     def _replay_frame(self, path: Path, g: Mapping[str, Any]) -> tuple[tuple[float, float], float | None, int | None]:
-        """(shift added to the file's coordinates, frame at t = 0, id to leave out)."""
+        """(shift added to the file's coordinates, file time (s) at t = 0, id to leave out)."""
         p = self.person
         if p.get("model") == "track" and self._path(p["file"]).resolve() == path.resolve():
-            data = np.loadtxt(path, ndmin=2)
-            rows = data[data[:, 1] == int(p["track_id"])]
-            rows = rows[np.argsort(rows[:, 0])]
+            tid = int(p["track_id"])
+            if (track := read_tracks(path).get(tid)) is None:
+                raise ScenarioError(f"{path}: no track with id {tid}")
+            ts, xy = track
             origin = p.get("origin")
-            shift = (0.0, 0.0) if origin is None else (float(origin[0]) - rows[0, 2], float(origin[1]) - rows[0, 3])
-            return shift, float(rows[0, 0]), int(p["track_id"])
+            shift = (0.0, 0.0) if origin is None else (float(origin[0]) - xy[0, 0], float(origin[1]) - xy[0, 1])
+            return shift, float(ts[0]), tid
         origin = g.get("origin", [0.0, 0.0])
         return (float(origin[0]), float(origin[1])), None, None
 

@@ -10,8 +10,10 @@ trial from the last snapshot before its post comes within reach until its verdic
 
 Within reach, at a step of the obstacle-free walk, means any of (edge of the post to):
 
-* the formation's slot-check discs (:meth:`~accompany_ros.core.formation.Formation.reach`,
-  an exact pre-filter of the only obstacle test the formation makes);
+* a segment of the formation's slot check (:meth:`~accompany_ros.core.formation.Formation.slot_segments`,
+  both sides, within the clearance the check uses; tested only where the post reaches the
+  check's discs, :meth:`~accompany_ros.core.formation.Formation.reach`): the only obstacle
+  test the formation makes, and while it finds nothing the formation runs as without the post;
 * the robot's footprint within the largest influence distance of BD, APF and VSM;
 * the person within the farthest the desired pose can be from them (rho_d beside, or the
   tandem distance behind) plus the robot's footprint and the target margin (the target

@@ -100,7 +100,8 @@ def _pool_map(fn: Any, jobs: list[Any], workers: int, progress: bool = False, de
         it: Iterable[Any] = map(fn, jobs)
     else:
         ex = ProcessPoolExecutor(max_workers=workers)
-        it = ex.map(fn, jobs, chunksize=max(1, len(jobs) // (workers * 8)))
+        # small chunks: a worker left without one at the end waits for at most one
+        it = ex.map(fn, jobs, chunksize=max(1, len(jobs) // (workers * 32)))
     if progress:
         from tqdm import tqdm
 

@@ -37,8 +37,10 @@ def test_lost_person_stops_through_the_safety_limiter() -> None:
     v0 = pipe.sup.cmd[0]
     assert v0 > 0.5
     x = t  # the robot's position along +x
-    post_x = x + 1.6
-    pipe.set_obstacles(np.array([[post_x, 1.0, 0.3]]))  # a post 1.0 m ahead edge to edge, and the person gone
+    # a post 0.5 m ahead edge to edge, and the person gone: at walking pace (1 m/s) the
+    # clearance rule caps the speed there (its stopping speed for 0.4 m is 0.9 m/s)
+    post_x = x + 1.1
+    pipe.set_obstacles(np.array([[post_x, 1.0, 0.3]]))
     ramp_only = v0
     stops = []
     for _ in range(int(2.5 / DT)):
@@ -64,3 +66,29 @@ def test_refusals_are_counted_and_named() -> None:
     assert pipe.on_odom(0.0, Pose(0.0, 0.0, 0.0), 0.0, 0.0, 0.0) == "duplicate"
     assert pipe.on_odom(5.0, Pose(0.0, 0.0, 0.0), 0.0, 0.0, 0.0) == "future"
     assert pipe.rejects["person_no_odom_at_stamp"] == 1 and pipe.rejects["odom_duplicate"] == 1
+
+
+def test_reference_starts_at_the_robot_against_a_measured_person_velocity() -> None:
+    """A new person track starts with velocity zero (unknown) and converges within a few
+    samples. The admittance reference must start at the robot's velocity (at rest)
+    against the *measured* walking velocity: started against the zero, it takes the
+    person's 1.2 m/s the moment the estimate converges, with the robot still at rest.
+    The robot stays put here (odometry at rest), so the reference's own motion is what
+    is measured: from rest, the filter (m 1, b 2, k 1) accelerates it at about 2.4
+    m/s^2, so it is far below walking pace 0.2 s after the start."""
+    assert CFG.method == "admittance"
+    pipe = Pipeline(CFG)
+    refs = []
+    t = 0.0
+    for _ in range(int(0.3 / DT)):
+        pipe.on_odom(t, Pose(0.0, 2.0, 0.0), 0.0, 0.0, t)
+        pipe.on_person(t, 1.2 * t, 0.0, False, t)
+        out = pipe.tick(t).output
+        assert out is not None
+        refs.append((t, out.reference.x, out.reference.y))
+        t += DT
+    assert pipe.estimator.velocity_known
+    r = np.array(refs)
+    i = int(round(0.2 / DT))
+    speed = math.hypot(*(r[i, 1:] - r[i - 5, 1:])) / (r[i, 0] - r[i - 5, 0])
+    assert speed < 0.6, f"the reference already moves at {speed:.2f} m/s beside a robot at rest"

@@ -185,6 +185,16 @@ class PersonEstimator:
     def initialised(self) -> bool:
         return self.t is not None
 
+    @property
+    def velocity_known(self) -> bool:
+        """The track's velocity is measured, not the zero it starts from: its standard
+        deviation (V0_SIGMA on the first sample) is below ``heading_speed``, the speed the
+        estimator already takes as the resolution of a walking direction. A few samples
+        after a (re)start: about 0.15 s at VICON's 100 Hz."""
+        if self.t is None:
+            return False
+        return math.sqrt(max(float(self.P[2, 2]), float(self.P[3, 3]))) < self.p.heading_speed
+
     def reset(self, initial_heading: float | None = None) -> None:
         self.t = None
         self.turn_rate = 0.0

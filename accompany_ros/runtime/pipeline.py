@@ -355,6 +355,13 @@ class Pipeline:
             if dec.reset or self._restart_ctrl:
                 self.ctrl.reset()
                 self._restart_ctrl = False
+            if person is not None and not self.estimator.velocity_known:
+                # a new track's velocity is the zero it starts from for its first few
+                # samples: an admittance reference started against it takes the person's
+                # speed the moment the estimate converges, with the robot at rest, and
+                # the robot overshoots to catch it. Start over each step until the
+                # velocity is measured, so the reference starts at the robot against it.
+                self._restart_ctrl = True
             if robot is not None and person is not None:
                 if dec.reset or self._resume:
                     self.safety.start_ramp()

@@ -38,7 +38,7 @@ controller:
       kpv: 5.0  # 1/s, linear P gain K_pv (retuned; paper 15.1)
       kdv: 0.5  # linear D gain K_dv (retuned; paper 10.0)
       kpw: 5.0  # rad/(s m), angular P gain K_pw (retuned; paper 10.0)
-      kdw: 0.5  # rad/m, angular D gain K_dw (retuned; paper 10.2)
+      kdw: 1.8  # rad/m, angular D gain K_dw (cross-track damping 1/sqrt(2) at 1.2 m/s; paper 10.2)
       kpth: 1.3  # 1/s, heading compensation gain K_pth
       psi: 0.2  # m, heading compensation gate psi on |e_x| and |e_y|
       deriv_tau: 0.05  # s, time constant of the derivative low-pass

@@ -67,6 +67,30 @@ def test_inner_loop_signs_converge() -> None:
     assert out.v > 0 and out.w > 0
 
 
+def test_cross_track_loop_is_damped_at_walking_pace() -> None:
+    """A robot put 0.3 m off its lateral place beside a reference walking straight at
+    1.2 m/s (outside the heading gate psi) comes back with little overshoot and settles
+    within 2 s: the cross-track loop is designed for zeta = 1/sqrt(2) there (a 2nd-order
+    loop at that damping overshoots by 4 %). With Table 2's retuned K_dw 0.5 it rang:
+    29 % overshoot, 3 s to settle, a radial swing across the comfort band's edge."""
+    p = InnerLoopParams()
+    walk = 1.2
+    omega = math.sqrt(p.kpw * walk)
+    assert (p.kdw * walk + p.kpth) / (2.0 * omega) == pytest.approx(1.0 / math.sqrt(2.0), abs=0.01)
+    loop = InnerLoop(p)
+    dt, y0 = 0.01, 0.3
+    x, y, th = 0.0, y0, 0.0
+    ys = []
+    for i in range(600):
+        out = loop.step(dt, Pose(x, y, th), Pose(walk * i * dt, 0.0, 0.0), (walk, 0.0, 0.0))
+        v, w = min(max(out.v, 0.0), 2.0), min(max(out.w, -2.0), 2.0)
+        x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+        ys.append(y)
+    assert -min(ys) < 0.1 * y0, "the robot swung far past its lateral place"
+    settled = next(i for i in range(len(ys)) if all(abs(q) < 0.05 * y0 for q in ys[i:]))
+    assert settled * dt < 2.0
+
+
 def test_limiter_never_exceeds_limits() -> None:
     lim_p = ControllerConfig().limits
     lim = Limiter(lim_p, accel_limit=True)

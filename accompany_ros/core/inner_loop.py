@@ -28,6 +28,16 @@ arrives without overshooting (v <= sqrt(2 STAND_DECEL d)), and holds again once
 within ARRIVE (hysteresis: a shuffling person does not start a new manoeuvre every
 few centimetres).
 
+The cross-track loop is a second-order system: beside a reference walking at v (e_x
+near 0), e_y' = v sin(th_u - th_r), so e_y'' = -v (K_pw e_y + K_dw e_y') with sigma
+adding -K_pth e_y' inside the gate: omega_n = sqrt(K_pw v) and
+zeta = (K_dw v + K_pth) / (2 omega_n). K_dw is chosen for zeta = 1/sqrt(2) at walking
+pace (see :class:`~accompany_ros.core.params.InnerLoopParams`): a robot put off its
+lateral place (a bend, a swing of the person's estimated heading) comes back with a
+few per cent of overshoot. With a weak K_dw the loop rings (zeta near 0.1 outside the
+gate) and every lateral disturbance is a radial swing about rho_d that crosses the
+comfort band's edges.
+
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
 pure PD needs to keep walking pace; it is part of the shared inner loop, so the

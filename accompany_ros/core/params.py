@@ -75,12 +75,18 @@ class AdmittanceParams:
 
 @dataclasses.dataclass(frozen=True)
 class InnerLoopParams:
-    """PD pose loop in the robot frame with heading compensation (eq 11-13), Table 2."""
+    """PD pose loop in the robot frame with heading compensation (eq 11-13), Table 2.
+
+    K_dw sets the damping of the cross-track loop (core/inner_loop.py): beside a
+    reference walking at v, e_y'' = -v (K_pw e_y + K_dw e_y') - K_pth e_y', so
+    zeta = (K_dw v + K_pth) / (2 sqrt(K_pw v)). K_dw = (2 zeta sqrt(K_pw v) - K_pth) / v
+    with zeta = 1/sqrt(2) at walking pace v = 1.2 m/s gives 1.8 (with K_pw 5 and K_pth 1.3).
+    """
 
     kpv: float = param(5.0, "linear P gain K_pv (retuned; paper 15.1)", "1/s", 0.0, 100.0)
     kdv: float = param(0.5, "linear D gain K_dv (retuned; paper 10.0)", "", 0.0, 100.0)
     kpw: float = param(5.0, "angular P gain K_pw (retuned; paper 10.0)", "rad/(s m)", 0.0, 100.0)
-    kdw: float = param(0.5, "angular D gain K_dw (retuned; paper 10.2)", "rad/m", 0.0, 100.0)
+    kdw: float = param(1.8, "angular D gain K_dw (cross-track damping 1/sqrt(2) at 1.2 m/s; paper 10.2)", "rad/m", 0.0, 100.0)
     kpth: float = param(1.3, "heading compensation gain K_pth", "1/s", 0.0, 100.0)
     psi: float = param(0.2, "heading compensation gate psi on |e_x| and |e_y|", "m", 0.0, 5.0)
     deriv_tau: float = param(0.05, "time constant of the derivative low-pass", "s", 0.0, 1.0)

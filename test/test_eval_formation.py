@@ -21,8 +21,10 @@ from accompany_ros.sim.scenario import Scenario
 
 @pytest.fixture(scope="module")
 def post_on_path() -> Trajectory:
-    """The figure-8 with a post on the path: the robot drops behind and comes back."""
-    return run(Scenario.load(config_dir() / "scenarios" / "figure8_post_on_path.yaml"), ControllerConfig())
+    """A run whose formation is forced out of the comfort band: walkers crossing the pair
+    (the robot gives way and comes back). The figure-8 with a post on the path forces a
+    change to tandem too, but the robot now stays inside the band through it (t_forced 0)."""
+    return run(Scenario.load(config_dir() / "scenarios" / "suite" / "crossing_walkers.yaml"), ControllerConfig())
 
 
 def _bag(tmp: Path, tr: Trajectory, forced: bool) -> Path:

@@ -221,7 +221,7 @@ def test_a_post_exactly_on_the_figure8_path_costs_only_forced_time() -> None:
     tr = run(Scenario.load_named("figure8_post_on_path"), ControllerConfig())
     m = tr.metrics()
     assert m.collisions == 0
-    assert m.t_forced > 0.0
+    assert np.sum(tr.forced) > 100  # the post forces a change to tandem and back
     assert m.t_uc - m.t_forced == pytest.approx(0.0, abs=1e-9)
 
 

@@ -77,11 +77,8 @@ class AdmittanceParams:
 class InnerLoopParams:
     """PD pose loop in the robot frame with heading compensation (eq 11-13), Table 2.
 
-    K_dw sets the damping of the cross-track loop (core/inner_loop.py): beside a
-    reference walking at v, e_y'' = -v (K_pw e_y + K_dw e_y') - K_pth e_y', so
-    zeta = (K_dw v + K_pth) / (2 sqrt(K_pw v)). K_dw = (2 zeta sqrt(K_pw v) - K_pth) / v
-    with zeta = 1/sqrt(2) at walking pace v = 1.2 m/s gives 1.8 (with K_pw 5 and K_pth 1.3).
-    """
+    K_dw = (2 zeta sqrt(K_pw v) - K_pth) / v: the cross-track damping zeta = 1/sqrt(2) at
+    walking pace v = 1.2 m/s (the derivation is in core/inner_loop.py)."""
 
     kpv: float = param(5.0, "linear P gain K_pv (retuned; paper 15.1)", "1/s", 0.0, 100.0)
     kdv: float = param(0.5, "linear D gain K_dv (retuned; paper 10.0)", "", 0.0, 100.0)

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from accompany_ros.core import segments
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import BYSTANDER_RADIUS
-from accompany_ros.sim.person import PersonModelError, read_tracks
+from accompany_ros.sim.person import ETH_UCY_SECONDS_PER_FRAME, PersonModelError, read_tracks
 
 Array = NDArray[np.float64]
 
@@ -79,7 +79,9 @@ class ReplayCrowd:
             if i == exclude:
                 continue
             ts, xy = tracks[i]
-            ts = ts - t0
+            # whole frames after t0, exactly: a walker who enters at a control step enters
+            # at it, not a step later by the rounding of two large frame times
+            ts = np.round((ts - t0) / ETH_UCY_SECONDS_PER_FRAME) * ETH_UCY_SECONDS_PER_FRAME
             if len(ts) < 2 or ts[-1] < 0.0:  # gone before the run starts
                 continue
             self.tracks.append((ts, xy + np.asarray(shift)))

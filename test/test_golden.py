@@ -13,7 +13,7 @@ The runs (:func:`golden_runs`, formation off, in ``golden_runs.npz``):
 * the figure-8 with posts (``config/scenarios/figure8_obstacles.yaml``, what
   ``accompany bench step`` times), shipped config;
 * Table 4's first ``PLACEMENTS`` random placements (``tables.random_placements(cfg, 20, 1)``)
-  for each of its four avoidance methods, built as ``tables._trial`` builds them
+  for each of its four avoidance methods (``tables.trial_scenario``, as ``tables._trial`` runs them)
   (admittance following, acceleration limiter on).
 
 And with the shipped config, formation on (:func:`default_runs`, in
@@ -53,7 +53,7 @@ import pytest
 from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
-from accompany_ros.core.params import METHODS, FormationParams
+from accompany_ros.core.params import METHODS, ControllerConfig, FormationParams
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.sim.runner import run, run_sensing
 from accompany_ros.sim.scenario import Scenario
@@ -91,13 +91,19 @@ def golden_runs() -> dict[str, Callable[[], Log]]:
         runs[f"figure8_{method}"] = lambda c=c: _log(tables.figure8_scenario(), c)  # type: ignore[misc]
     runs["figure8_obstacles"] = lambda: _log(Scenario.load_named("figure8_obstacles"), cfg)
     placements = tables.random_placements(cfg, PLACEMENTS, SEED)
+    for m, c, i, sc in _table4(cfg, placements):
+        runs[f"table4_{m}_{i:02d}"] = lambda sc=sc, c=c: _log(sc, c, True)  # type: ignore[misc]
+    return runs
+
+
+def _table4(cfg: ControllerConfig, placements: list[tuple[float, float]]
+            ) -> list[tuple[str, ControllerConfig, int, Scenario]]:
+    """(method, config, index, scenario) of each Table 4 placement for each avoidance method."""
+    out = []
     for m in tables.TABLE4_METHODS:
         c = dataclasses.replace(cfg, method="admittance", avoidance=m)
-        for i, (x, y) in enumerate(placements):
-            obs = np.array([[x, y, tables.OBSTACLE_RADIUS]])
-            sc = tables.figure8_scenario((0.0, c.rho_d, 0.0)).with_obstacles(obs)
-            runs[f"table4_{m}_{i:02d}"] = lambda sc=sc, c=c: _log(sc, c, True)  # type: ignore[misc]
-    return runs
+        out += [(m, c, i, tables.trial_scenario(c, xy)) for i, xy in enumerate(placements)]
+    return out
 
 
 def _full_log(tr: Trajectory) -> Log:
@@ -117,12 +123,8 @@ def default_runs() -> dict[str, Callable[[], Log]]:
     for name in ("figure8_obstacles", "corridor_post_scan", "suite/crossing_walkers", "suite/doorway_0_9"):
         runs[name.replace("/", "_")] = lambda name=name: _full_log(run(Scenario.load_named(name), cfg))  # type: ignore[misc]
     placements = tables.random_placements(cfg, DEFAULT_PLACEMENTS, SEED)
-    for m in tables.TABLE4_METHODS:
-        c = dataclasses.replace(cfg, method="admittance", avoidance=m)
-        for i, (x, y) in enumerate(placements):
-            obs = np.array([[x, y, tables.OBSTACLE_RADIUS]])
-            sc = tables.figure8_scenario((0.0, c.rho_d, 0.0)).with_obstacles(obs)
-            runs[f"table4_{m}_{i:02d}"] = lambda sc=sc, c=c: _full_log(run(sc, c, accel_limit=True))  # type: ignore[misc]
+    for m, c, i, sc in _table4(cfg, placements):
+        runs[f"table4_{m}_{i:02d}"] = lambda sc=sc, c=c: _full_log(run(sc, c, accel_limit=True))  # type: ignore[misc]
     return runs
 
 

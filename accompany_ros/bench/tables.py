@@ -185,13 +185,17 @@ def snap_paper_placements(cfg: ControllerConfig) -> list[tuple[float, float]]:
     return [tuple(map(float, xd[int(np.argmin(np.hypot(*(xd - np.array(p)).T)))])) for p in PAPER_PLACEMENTS]  # type: ignore[misc]
 
 
+def trial_scenario(cfg: ControllerConfig, xy: tuple[float, float]) -> Scenario:
+    """Table 4's figure-8 with its one post at ``xy``."""
+    return figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(np.array([[xy[0], xy[1], OBSTACLE_RADIUS]]))
+
+
 def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
     """One trial as a full run of the walk (the reference :func:`_fast_trial` is checked against)."""
-    cfg, (x, y), accel = job
-    obs = np.array([[x, y, OBSTACLE_RADIUS]])
-    sc = figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
+    cfg, xy, accel = job
+    sc = trial_scenario(cfg, xy)
     log = run(sc, cfg, accel_limit=accel)
-    return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius)
+    return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, sc.obstacles, log.robot_radius)
 
 
 @functools.lru_cache(maxsize=16)

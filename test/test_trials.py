@@ -13,9 +13,9 @@ from accompany_ros.bench.tables import (
     TABLE4_METHODS,
     _trial,
     default_config,
-    figure8_scenario,
     random_placements,
     snap_paper_placements,
+    trial_walk,
 )
 from accompany_ros.sim.trials import ObstacleTrials
 
@@ -23,7 +23,7 @@ from accompany_ros.sim.trials import ObstacleTrials
 @pytest.mark.parametrize("method", TABLE4_METHODS)
 def test_verdicts_equal_full_runs(method: str) -> None:
     cfg = dataclasses.replace(default_config(), method="admittance", avoidance=method)
-    trials = ObstacleTrials(figure8_scenario((0.0, cfg.rho_d, 0.0)), cfg, True)
+    trials = ObstacleTrials(trial_walk(cfg), cfg, True)
     # random placements (some near the figure-8's crossing, passed twice) and the paper's
     placements = random_placements(cfg, 6, 1) + snap_paper_placements(cfg)[::2]
     for x, y in placements:
@@ -32,7 +32,7 @@ def test_verdicts_equal_full_runs(method: str) -> None:
 
 def test_far_post_changes_nothing_and_walls_are_refused() -> None:
     cfg = default_config()
-    sc = figure8_scenario((0.0, cfg.rho_d, 0.0))
+    sc = trial_walk(cfg)
     trials = ObstacleTrials(sc, cfg, True)
     far = trials.verdict((100.0, 100.0, OBSTACLE_RADIUS))  # never within reach: the obstacle-free walk itself
     assert far == _trial((cfg, (100.0, 100.0), True)) and not far.failed

@@ -144,11 +144,10 @@ def _follow_job(job: tuple[str, ControllerConfig, SensorParams, int]) -> FollowR
 
 
 def _trial_job(job: tuple[ControllerConfig, tuple[float, float], SensorParams, int]) -> bool:
-    cfg, (x, y), sensor, seed = job
-    obs = np.array([[x, y, tables.OBSTACLE_RADIUS]])
-    sc = tables.figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(obs)
+    cfg, xy, sensor, seed = job
+    sc = tables.trial_scenario(cfg, xy)
     log = run_sensed(sc, cfg, sensor, seed)
-    return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, obs, log.robot_radius).failed
+    return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, sc.obstacles, log.robot_radius).failed
 
 
 def sweep(cfg: ControllerConfig, faults: Faults, source: str, trials: int, seed: int, seeds: int,

@@ -161,8 +161,7 @@ def expected_path(cfg: ControllerConfig, sc: Scenario, dt: float = 0.05) -> tupl
 
 
 def random_placements(cfg: ControllerConfig, n: int, seed: int) -> list[tuple[float, float]]:
-    sc = figure8_scenario((0.0, cfg.rho_d, 0.0))
-    ts, xd, person = expected_path(cfg, sc)
+    ts, xd, person = expected_path(cfg, trial_walk(cfg))
     rng = np.random.default_rng(seed)
     ok = (ts >= PLACE_FROM) & (ts <= ts[-1] - PLACE_MARGIN)
     idx = np.flatnonzero(ok)
@@ -181,13 +180,18 @@ def random_placements(cfg: ControllerConfig, n: int, seed: int) -> list[tuple[fl
 
 
 def snap_paper_placements(cfg: ControllerConfig) -> list[tuple[float, float]]:
-    _, xd, _ = expected_path(cfg, figure8_scenario((0.0, cfg.rho_d, 0.0)))
+    _, xd, _ = expected_path(cfg, trial_walk(cfg))
     return [tuple(map(float, xd[int(np.argmin(np.hypot(*(xd - np.array(p)).T)))])) for p in PAPER_PLACEMENTS]  # type: ignore[misc]
+
+
+def trial_walk(cfg: ControllerConfig) -> Scenario:
+    """Table 4's figure-8: the robot starts at its place beside the person, rho_d to the left."""
+    return figure8_scenario((0.0, cfg.rho_d, 0.0))
 
 
 def trial_scenario(cfg: ControllerConfig, xy: tuple[float, float]) -> Scenario:
     """Table 4's figure-8 with its one post at ``xy``."""
-    return figure8_scenario((0.0, cfg.rho_d, 0.0)).with_obstacles(np.array([[xy[0], xy[1], OBSTACLE_RADIUS]]))
+    return trial_walk(cfg).with_obstacles(np.array([[xy[0], xy[1], OBSTACLE_RADIUS]]))
 
 
 def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
@@ -201,7 +205,7 @@ def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerd
 @functools.lru_cache(maxsize=16)
 def _trials(cfg: ControllerConfig, accel: bool) -> ObstacleTrials:
     """The figure-8's obstacle-free walk for ``cfg``, once per process."""
-    return ObstacleTrials(figure8_scenario((0.0, cfg.rho_d, 0.0)), cfg, accel)
+    return ObstacleTrials(trial_walk(cfg), cfg, accel)
 
 
 def _fast_trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:

@@ -4,7 +4,7 @@ there is not, and which side to walk on. The one home of these rules.
 The paper's controller is the default: in open space the robot walks beside the person
 at X_d (eq 4) and nothing here acts. Each control step :meth:`Formation.update` looks at
 the *slot*, the side-by-side pose X_d, over the next ``lookahead`` seconds of the
-person's predicted walk (constant speed and turn rate, :func:`accompany.predict`):
+person's predicted walk (constant speed and turn rate, :func:`accompany.predict_walk`):
 
 * the slot is **blocked** when an obstacle (post, wall point, bystander, as discs) comes
   within ``robot_radius + margin`` of the slot centre, or of the straight line from the
@@ -83,7 +83,7 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
 
 
 def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
-    """Where :func:`accompany.predict`'s constant-turn walk is after ``t`` seconds."""
+    """Where :func:`accompany.predict_walk`'s constant-turn walk is after ``t`` seconds."""
     if abs(person.w) > 1e-6:
         th = person.th + person.w * t
         return (person.x + speed / person.w * (math.sin(th) - math.sin(person.th)),

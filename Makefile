@@ -15,23 +15,34 @@ $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $@
 
+# The control step's modules compiled with mypyc, in place (accompany_ros/_compiled.py).
+# Same results, about twice as fast; where the build fails (no C compiler) the package
+# runs as plain Python, and a compiled module whose source changed never runs.
+COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py) accompany_ros/_compiled.py
+$(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
+	find accompany_ros -name '*.so' -delete
+	ACCOMPANY_COMPILE=1 $(BIN)/python setup.py -q build_ext --inplace >$(VENV)/compile.log 2>&1 || \
+		echo "mypyc build failed ($(VENV)/compile.log): running plain Python"
+	touch $@
+
 lint: $(BIN)/.installed
 	$(BIN)/ruff check accompany_ros test
 	$(BIN)/mypy accompany_ros
 
-test: lint
+test: lint $(BIN)/.compiled
 	$(BIN)/pytest
 
 # everything but the tests that start processes or a DDS graph, and the long in-process ones
-test-fast: lint
+test-fast: lint $(BIN)/.compiled
 	$(BIN)/pytest -m "not graph and not slow"
 
-demo: $(BIN)/.installed
+demo: $(BIN)/.compiled
 	$(BIN)/accompany demo
 
-bench: $(BIN)/.installed
+bench: $(BIN)/.compiled
 	$(BIN)/accompany bench table3
 	$(BIN)/accompany bench table4 --trials 200 --seed 1
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) build install log *.egg-info accompany_ros/_compiled.json
+	find accompany_ros -name '*.so' -delete

@@ -1,8 +1,31 @@
+import os
+import runpy
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 PACKAGE = "accompany_ros"
+ROOT = Path(__file__).resolve().parent
+# ACCOMPANY_COMPILE=1: the control step's modules built with mypyc (accompany_ros/_compiled.py);
+# otherwise (pip, colcon) the package is plain Python
+COMPILED = runpy.run_path(str(ROOT / PACKAGE / "_compiled.py"))
+EXT_MODULES = []
+if os.environ.get("ACCOMPANY_COMPILE") == "1":
+    from mypyc.build import mypycify
+
+    EXT_MODULES = mypycify([str(COMPILED["source"](m, ROOT).relative_to(ROOT)) for m in COMPILED["MODULES"]],
+                           group_name=COMPILED["GROUP"], opt_level="3")
+
+
+class BuildExt(build_ext):
+    """build_ext that records the sources it compiled (the stale-build check reads it)."""
+
+    def run(self) -> None:
+        super().run()
+        if EXT_MODULES and self.inplace:
+            COMPILED["write_manifest"](ROOT)
 
 setup(
     name=PACKAGE,
@@ -19,6 +42,8 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy", "pyyaml", "rosbags", "mcap", "matplotlib", "tqdm"],
+    ext_modules=EXT_MODULES,
+    cmdclass={"build_ext": BuildExt},
     zip_safe=True,
     maintainer="accompany_ros developers",
     maintainer_email="dev@accompany-ros.invalid",

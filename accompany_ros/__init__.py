@@ -9,3 +9,8 @@ rclpy besides ``bench``), ``bench`` (tables, sweeps, the process graph); ``evalu
 """
 
 __version__ = "0.1.0"
+
+from accompany_ros._compiled import activate as _activate
+
+#: whether the control step runs the mypyc-compiled modules (``accompany_ros._compiled``)
+COMPILED = _activate()

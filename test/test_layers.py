@@ -23,10 +23,11 @@ ALLOWED = {
     "nodes": {"core", "runtime", "sim"},
     "bench": {"core", "runtime", "sim", "nodes", "evaluate"},
     "cli": {"core", "runtime", "sim", "nodes", "evaluate", "bench"},
-    "__init__": set(),
+    "__init__": {"_compiled"},
+    "_compiled": set(),  # which modules run compiled: standard library only (setup.py reads it)
 }
 ROS_LAYERS = {"nodes", "bench"}
-TOP_LEVEL = {"__init__.py", "cli.py", "__main__.py"}
+TOP_LEVEL = {"__init__.py", "cli.py", "__main__.py", "_compiled.py"}
 
 
 def _layer(path: Path) -> str:

@@ -153,7 +153,16 @@ def test_a_non_finite_control_step_is_reported_and_the_controller_restarts(monke
     loop = Loop()
     loop.run(3.0)
     out = loop.pipe.ctrl.step(loop.t, loop.robot, (loop.v, loop.w), PersonState(loop.t, 0.0, 0.0, 1.0, 0.0, 0.0))
-    monkeypatch.setattr(loop.pipe.ctrl, "step", lambda *a, **k: dataclasses.replace(out, v=math.nan))
+    real = loop.pipe.ctrl
+
+    class NonFinite:  # the controller with a failing step (a compiled class's method cannot be patched)
+        def __getattr__(self, name: str) -> object:
+            return getattr(real, name)
+
+        def step(self, *a: object, **k: object) -> object:
+            return dataclasses.replace(out, v=math.nan)
+
+    monkeypatch.setattr(loop.pipe, "ctrl", NonFinite())
     changes = []
     for _ in range(5):  # it stays "recovering" (one state change) while the steps fail
         loop.step()

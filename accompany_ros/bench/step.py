@@ -8,7 +8,8 @@ and the metrics are not timed. A run that ends before ``--steps`` is restarted f
 fresh :class:`InProcessRun`, so any number of steps can be sampled.
 
 ``real_time_factor`` = simulated time / timed wall time (the mean step against the
-control period ``1 / rate_hz``), on one core.
+control period ``1 / rate_hz``), on one core. ``compiled``: whether the step ran the
+mypyc-compiled modules (:mod:`accompany_ros._compiled`; ``make`` builds them).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+import accompany_ros
 from accompany_ros.bench.tables import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.params import ControllerConfig
@@ -37,11 +39,12 @@ class StepCost:
     p50_us: float
     p99_us: float
     real_time_factor: float
+    compiled: bool
 
     def to_dict(self) -> dict[str, Any]:
         return {"scenario": self.scenario, "steps": self.steps,
                 "us_per_step": {"p50": self.p50_us, "p99": self.p99_us},
-                "real_time_factor": self.real_time_factor}
+                "real_time_factor": self.real_time_factor, "compiled": self.compiled}
 
 
 def step_cost(sc: Scenario, cfg: ControllerConfig, steps: int | None = None) -> StepCost:
@@ -60,7 +63,7 @@ def step_cost(sc: Scenario, cfg: ControllerConfig, steps: int | None = None) -> 
         i += 1
     us = ns / 1e3
     return StepCost(sc.name, total, float(np.percentile(us, 50)), float(np.percentile(us, 99)),
-                    total * sim.dt / (float(ns.sum()) / 1e9))
+                    total * sim.dt / (float(ns.sum()) / 1e9), accompany_ros.COMPILED)
 
 
 def add_step_arguments(parser: argparse.ArgumentParser) -> None:
@@ -78,5 +81,5 @@ def run_step(args: argparse.Namespace) -> int:
         print(json.dumps(res.to_dict()))
     else:
         print(f"{res.scenario}: {res.steps} steps, p50 {res.p50_us:.1f} us, p99 {res.p99_us:.1f} us per step, "
-              f"{res.real_time_factor:.0f}x real time on one core")
+              f"{res.real_time_factor:.0f}x real time on one core ({'compiled' if res.compiled else 'plain Python'})")
     return 0

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+import accompany_ros
 from accompany_ros.core.accompany import desired_pose
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial_verdict
@@ -317,8 +318,9 @@ def cmd_table4(args: argparse.Namespace) -> int:
             rows.update(literal_rows(cfg))
     res = table4(default_config(), args.trials, args.seed, _workers(args),
                  progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods, rows=rows)
-    res["elapsed_s"] = time.perf_counter() - t0
-    print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
+    res["elapsed_s"], res["compiled"] = time.perf_counter() - t0, accompany_ros.COMPILED
+    print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores, "
+          f"{'compiled' if accompany_ros.COMPILED else 'plain Python'})")
     return 0
 
 

@@ -26,6 +26,9 @@ class Pose:
     y: float
     th: float
 
+    def __deepcopy__(self, memo: dict[int, object]) -> Pose:
+        return self  # immutable
+
 
 @dataclasses.dataclass(frozen=True)
 class PersonState:
@@ -40,6 +43,9 @@ class PersonState:
     vx: float = 0.0
     vy: float = 0.0
     w: float = 0.0
+
+    def __deepcopy__(self, memo: dict[int, object]) -> PersonState:
+        return self  # immutable
 
 
 def alpha_desired(side: str) -> float:
@@ -93,26 +99,33 @@ def pose_error(robot: Pose, target: Pose) -> tuple[float, float, float]:
 
 
 @functools.lru_cache(maxsize=32)
-def _sample_times(horizon: float, step: float) -> NDArray[np.float64]:
-    ts = np.arange(0.0, horizon + 1e-9, step)
-    ts.flags.writeable = False  # shared by every call
-    return ts
+def _sample_times(horizon: float, step: float) -> tuple[float, ...]:
+    return tuple(np.arange(0.0, horizon + 1e-9, step).tolist())
+
+
+def walk_samples(person: PersonState, horizon: float, step: float) -> list[tuple[float, float, float]]:
+    """The person's positions and walking directions (x, y, th) every ``step`` over the
+    next ``horizon`` seconds, walking on at the current speed and turn rate (a
+    constant-turn prediction); plain floats: the per-step checks run on a few samples."""
+    speed = math.hypot(person.vx, person.vy)
+    x0, y0, th0, w = person.x, person.y, person.th, person.w
+    ts = _sample_times(horizon, step)
+    if abs(w) > 1e-6:
+        r, s0, c0 = speed / w, math.sin(th0), math.cos(th0)
+        out = []
+        for t in ts:
+            th = th0 + w * t
+            out.append((x0 + r * (math.sin(th) - s0), y0 - r * (math.cos(th) - c0), th))
+        return out
+    c, s = math.cos(th0), math.sin(th0)
+    return [(x0 + speed * t * c, y0 + speed * t * s, th0 + w * t) for t in ts]
 
 
 def predict_walk(person: PersonState, horizon: float, step: float
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """The person's positions x, y and walking directions th over the next ``horizon``
-    seconds, walking on at the current speed and turn rate (a constant-turn prediction)."""
-    speed = math.hypot(person.vx, person.vy)
-    ts = _sample_times(horizon, step)
-    th = person.th + person.w * ts
-    if abs(person.w) > 1e-6:
-        x = person.x + speed / person.w * (np.sin(th) - math.sin(person.th))
-        y = person.y - speed / person.w * (np.cos(th) - math.cos(person.th))
-    else:
-        x = person.x + speed * ts * math.cos(person.th)
-        y = person.y + speed * ts * math.sin(person.th)
-    return x, y, th
+    """:func:`walk_samples` as arrays x, y, th."""
+    a = np.array(walk_samples(person, horizon, step))
+    return a[:, 0], a[:, 1], a[:, 2]
 
 
 def slots(x: NDArray[np.float64], y: NDArray[np.float64], th: NDArray[np.float64], side: str, rho_d: float

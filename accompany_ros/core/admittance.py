@@ -33,6 +33,7 @@ import math
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.force import interaction_force
 from accompany_ros.core.geometry import wrap
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import AdmittanceParams
 
 
@@ -48,6 +49,7 @@ def stable_step(m: float, b: float, k: float) -> float:
 Vec3 = tuple[float, float, float]
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AdmittanceFilter:
     """Second-order reference filter driven by the interaction force.
 

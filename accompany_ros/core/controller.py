@@ -12,6 +12,7 @@ same object runs in the in-process scenario runner, on bag replay and in the ROS
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -19,9 +20,9 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, desired_pose, desired_velocity, predict, zeta
 from accompany_ros.core.admittance import AdmittanceFilter
-from accompany_ros.core.avoidance import clear_target, condense_points
 from accompany_ros.core.avoidance.apf import apf_term
 from accompany_ros.core.avoidance.bd import PREDICT_HORIZON, PREDICT_STEP, BDAvoider
+from accompany_ros.core.avoidance.obstacles import clear_target, condense_points
 from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
@@ -30,6 +31,7 @@ from accompany_ros.core.geometry import wrap
 from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
 from accompany_ros.core.limits import Limiter
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import ControllerConfig
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
@@ -82,6 +84,7 @@ class ControlOutput:
         return "giving_way" if self.yielding else "forced" if self.forced else "beside"
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AccompanyController:
     """Stateful controller; call :meth:`reset` to start over (e.g. after person lost)."""
 
@@ -257,7 +260,7 @@ class AccompanyController:
         cfg = self.cfg
         if len(obstacles) == 0 or cfg.avoidance == "none":
             return 0.0, 0.0
-        pair = lambda: predict(person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP)  # noqa: E731
+        pair = functools.partial(predict, person, self.side, cfg.rho_d, PREDICT_HORIZON, PREDICT_STEP)
         if cfg.avoidance in ("bd", "bd2"):
             return self.bd(robot, obstacles, cfg.robot_radius, pair)
         if cfg.avoidance == "apf":

@@ -40,7 +40,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict_walk, slots
+from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict_walk, slots, walk_samples
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import FormationParams
 
 #: the person's trail is kept at this spacing (m) ...
@@ -82,6 +83,20 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     return (d < clearance).any(axis=1)
 
 
+def _segment_blocked(ax: float, ay: float, bx: float, by: float, obstacles: list[list[float]],
+                     clearance: float) -> bool:
+    """:func:`blocked` for one segment a -> b on plain floats."""
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    den = den if den > 1e-12 else 1e-12
+    for ox, oy, r in obstacles:
+        u = ((ox - ax) * abx + (oy - ay) * aby) / den
+        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        if math.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance:
+            return True
+    return False
+
+
 def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
     """Where :func:`accompany.predict_walk`'s constant-turn walk is after ``t`` seconds."""
     if abs(person.w) > 1e-6:
@@ -89,6 +104,11 @@ def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, flo
         return (person.x + speed / person.w * (math.sin(th) - math.sin(person.th)),
                 person.y - speed / person.w * (math.cos(th) - math.cos(person.th)))
     return person.x + speed * t * math.cos(person.th), person.y + speed * t * math.sin(person.th)
+
+
+def _since(t: float, since: float | None) -> float:
+    """Seconds since ``since`` (0 when it is None)."""
+    return 0.0 if since is None else t - since
 
 
 def choose_side(side: str, in_tandem: bool, own_blocked_for: float, other_free_for: float,
@@ -111,6 +131,7 @@ class FormationTarget:
     side: str
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class Formation:
     """Beside/tandem state, the side, and the person's trail (see the module docstring)."""
 
@@ -157,11 +178,31 @@ class Formation:
     def _slots_blocked(self, person: PersonState, robot: Pose,
                        obstacles: NDArray[np.float64]) -> tuple[bool, bool, bool]:
         """(own slot blocked anywhere over the lookahead, own slot blocked where it is now,
-        the other side's slot blocked anywhere over the lookahead); both sides in one
-        :func:`blocked` call."""
-        starts, ends, n = self.slot_segments(person, robot)
-        b = blocked(starts, ends, obstacles, self.robot_radius + self.p.margin)
-        return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
+        the other side's slot blocked anywhere over the lookahead): :func:`blocked` on
+        the segments of :meth:`slot_segments`, on plain floats and stopping at the first
+        blocked segment of each side while there are few obstacles."""
+        clearance = self.robot_radius + self.p.margin
+        if len(obstacles) > FEW_ROWS:
+            starts, ends, n = self.slot_segments(person, robot)
+            b = blocked(starts, ends, obstacles, clearance)
+            return bool(b[:n].any()), bool(b[0]), bool(b[n:].any())
+        obs = obstacles.tolist()
+        horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
+        walk = walk_samples(person, horizon, CHECK_STEP)
+        out = []
+        for side in (self.side, OTHER[self.side]):
+            ad, rho_d = alpha_desired(side), self.rho_d
+            now = hit = False
+            for k, (x, y, th) in enumerate(walk):
+                if _segment_blocked(x, y, x + rho_d * math.cos(th + ad), y + rho_d * math.sin(th + ad), obs, clearance):
+                    hit, now = True, k == 0
+                    break
+            if not hit:
+                x, y, th = walk[0]
+                hit = _segment_blocked(robot.x, robot.y, x + rho_d * math.cos(th + ad), y + rho_d * math.sin(th + ad),
+                                       obs, clearance)
+            out.append((hit, now))
+        return out[0][0], out[0][1], out[1][0]
 
     def reach(self, person: PersonState, robot: Pose) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """The two discs (x, y, radius) every segment of the slot check lies in: the
@@ -240,16 +281,13 @@ class Formation:
             if math.hypot(x - rx, y - ry) < TRAIL_STEP * 2 or len(pts) * TRAIL_STEP > reach:
                 break
         pts.append((robot.x, robot.y))
+        if len(obstacles) <= FEW_ROWS:  # plain floats: a few obstacles, a few dozen segments
+            touched = [any(_segment_blocked(ax, ay, bx, by, [o], self.robot_radius)
+                           for (ax, ay), (bx, by) in zip(pts, pts[1:], strict=False))
+                       for o in obstacles.tolist()]
+            return obstacles if all(touched) else obstacles[touched]
         path = np.array(pts)
         a = path[:-1]
-        if len(obstacles) == 1:  # as below on 1-D arrays
-            ox1, oy1, r1 = obstacles[0].tolist()
-            ax1, ay1 = a[:, 0], a[:, 1]
-            ex1, ey1 = path[1:, 0] - ax1, path[1:, 1] - ay1
-            u1 = np.minimum(np.maximum(((ox1 - ax1) * ex1 + (oy1 - ay1) * ey1)
-                                       / np.maximum(ex1 * ex1 + ey1 * ey1, 1e-12), 0.0), 1.0)
-            near = float(np.hypot(ox1 - ax1 - u1 * ex1, oy1 - ay1 - u1 * ey1).min()) - r1 < self.robot_radius
-            return obstacles if near else obstacles[:0]
         # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
         # element-wise arithmetic as one segment at a time
         ax, ay = a[:, :1], a[:, 1:]
@@ -258,7 +296,7 @@ class Formation:
         den = np.maximum(ex * ex + ey * ey, 1e-12)
         ox, oy = obstacles[None, :, 0], obstacles[None, :, 1]
         u = np.clip(((ox - ax) * ex + (oy - ay) * ey) / den, 0.0, 1.0)
-        d = np.hypot(ox - ax - u * ex, oy - ay - u * ey).min(axis=0)
+        d = np.hypot(ox - (ax + u * ex), oy - (ay + u * ey)).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 
@@ -292,12 +330,11 @@ class Formation:
         if not self.tandem and own:
             self.tandem, self.forced, self.t_beside = True, True, None
         elif self.tandem:
-            since = lambda s: 0.0 if s is None else t - s  # noqa: E731
-            side = choose_side(self.side, True, since(self.own_blocked_since), since(self.other_free_since), p)
+            side = choose_side(self.side, True, _since(t, self.own_blocked_since), _since(t, self.other_free_since), p)
             if side != self.side:  # leave tandem next step, beside on the new side (free for hold)
                 self.side = side
                 self.own_blocked_since, self.own_free_since = None, t - p.hold
-            elif since(self.own_free_since) >= p.hold:
+            elif _since(t, self.own_free_since) >= p.hold:
                 self.tandem, self.t_beside = False, t
         dt = 0.0 if self.t_prev is None else max(t - self.t_prev, 0.0)
         self.t_prev = t

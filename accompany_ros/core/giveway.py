@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import wrap
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayParams
 
 Array = NDArray[np.float64]
@@ -120,6 +121,7 @@ def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py:
     return np.asarray(np.hypot(px - ax - u * ex, py - ay - u * ey))
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class GiveWay:
     """The give-way rule's state: the walker and side committed to (see the module docstring)."""
 

@@ -51,6 +51,7 @@ import math
 
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, wrap
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import InnerLoopParams
 
 #: below this speed the person (by default: the reference) counts as standing, m/s
@@ -80,6 +81,7 @@ class InnerOutput:
     sigma_active: bool
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class InnerLoop:
     """Stateful PD tracker of a reference pose."""
 

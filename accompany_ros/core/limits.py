@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import LimitParams
 
 
@@ -16,6 +17,7 @@ def clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class Limiter:
     """Clamp (v, w) to the velocity box and, if enabled, the acceleration limits."""
 

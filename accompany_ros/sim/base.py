@@ -18,6 +18,7 @@ import math
 from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.limits import clamp
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import BaseParams
 
 #: below this |w dt| the arc is integrated as a straight segment
@@ -35,6 +36,7 @@ def integrate_unicycle(pose: Pose, v: float, w: float, dt: float) -> Pose:
     return Pose(pose.x + r * (math.sin(th1) - math.sin(pose.th)), pose.y - r * (math.cos(th1) - math.cos(pose.th)), wrap(th1))
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class DiffDriveBase:
     """Simulated base; ``step`` advances it with the current command."""
 

@@ -29,7 +29,9 @@ obstacle-free walk the post is out of reach as above with the robot taken up to
 the obstacle-free robot stays farther than that from the post than the trial's closest
 approach so far. The rest of the trial is then obstacle-free control from a state near
 the obstacle-free walk's: no closer approach, no other return time. A trial that never
-settles runs to the end of the walk. The verdicts equal those of full runs (the test
+settles runs to the end of the walk. The check runs every CHECK_EVERY steps; where it
+finds the post within reach again further on (the figure-8 passes some posts twice), the
+next check waits until past that step, where the answer could first change. The verdicts equal those of full runs (the test
 compares every field of both on random and paper placements for every method).
 """
 
@@ -160,24 +162,36 @@ class ObstacleTrials:
         ox, oy, orad = obstacle
         closest, t_closest = math.inf, 0.0
         j = start
+        reach_at = 0  # no settling check before this step: the post is within reach there
         while j < self.n:
             row = log[j] = sim.step(j)
             j += 1
             if (c := math.hypot(row[1] - ox, row[2] - oy) - orad - rr) < closest:
                 closest, t_closest = c, row[0]
-            if j < self.n and j > first and (j - first) % CHECK_EVERY == 0 and \
-                    row[0] >= t_closest + RETURN_HOLD and self._settled(log, j, obs, closest, ref_after):
-                break
+            if j < self.n and j > first and j > reach_at and (j - first) % CHECK_EVERY == 0 and \
+                    row[0] >= t_closest + RETURN_HOLD:
+                reach_at = self._settled(log, j, obs, closest, ref_after)
+                if reach_at < 0:
+                    break
         part = log[:j]
         return trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs, rr)
 
     def _settled(self, log: NDArray[np.float64], j: int, obs: NDArray[np.float64], closest: float,
-                 ref_after: NDArray[np.float64]) -> bool:
-        """Whether the trial's verdict can no longer change (see the module docstring)."""
+                 ref_after: NDArray[np.float64]) -> int:
+        """-1 if the trial's verdict can no longer change at step ``j`` (see the module
+        docstring); else the step before which it cannot settle (``j``, or the next step at
+        which the post is within reach: checking before it is wasted work, never a
+        different verdict)."""
         slack = float(np.hypot(*(log[j - 1, 1:3] - self.log[j - 1, 1:3]))) + DEVIATION
         if ref_after[j] - slack <= closest:
-            return False
-        part = log[:j]
+            return j
+        # the held return after the closest approach: trial_verdict from that sample on
+        # gives the same t_return as on the whole log, at the cost of the rows after it
+        i = int(np.argmin(clearance(log[:j, 1:3], obs, self.cfg.robot_radius)))
+        part = log[i:j]
         v = trial_verdict(part[:, 0], part[:, 1:4], part[:, 4:7], self.scenario.side, self.cfg.rho_d, obs,
                           self.cfg.robot_radius)
-        return math.isfinite(v.t_return) and not self._within(obs[0], slack, j).any()
+        if not math.isfinite(v.t_return):
+            return j
+        near = np.flatnonzero(self._within(obs[0], slack, j))
+        return j + int(near[0]) if len(near) else -1

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
-from accompany_ros.core.avoidance import MIN_DISTANCE, relative
+from accompany_ros.core.avoidance.obstacles import MIN_DISTANCE, relative
 from accompany_ros.core.params import APFParams
 
 

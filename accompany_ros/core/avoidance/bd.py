@@ -46,7 +46,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
-from accompany_ros.core.avoidance import COURSE_MARGIN, relative, rows
+from accompany_ros.core.avoidance.obstacles import COURSE_MARGIN, relative, rows
+from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import BDParams
 
 #: footprint radius of the accompanied person, m
@@ -71,6 +72,7 @@ def on_course(d: float, phi: float, r_obstacle: float, robot_radius: float) -> b
     return abs(phi) < math.pi / 2.0 and abs(centre * math.sin(phi)) < r_obstacle + robot_radius + COURSE_MARGIN
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class BDAvoider:
     """Eq 14-16 with the passing side committed per obstacle (see module docstring)."""
 

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import Pose
-from accompany_ros.core.avoidance import relative
+from accompany_ros.core.avoidance.obstacles import relative
 from accompany_ros.core.params import VSMAvoidParams
 
 

@@ -44,6 +44,8 @@ MODULES = (
     "accompany_ros.core.controller",
     "accompany_ros.sim.base",
     "accompany_ros.sim.person",
+    "accompany_ros.sim.places",
+    "accompany_ros.sim.runner",
 )
 #: the mypyc group: one shared library for all of them
 GROUP = "accompany_ros._native"

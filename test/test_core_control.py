@@ -210,3 +210,62 @@ def test_standing_reference_hold_box_then_turn_drive_turn_without_overshoot() ->
     assert max(vs) <= STAND_SPEED + 1e-9
     driving = np.array(vs) > 0.0
     assert np.all(np.diff(np.array(dists)[driving]) <= 1e-6)  # it closes in while it drives
+
+
+def test_admittance_confine_keeps_the_reference_within_reach_of_the_person() -> None:
+    from accompany_ros.core.admittance import AdmittanceFilter
+    from accompany_ros.core.params import AdmittanceParams
+
+    f = AdmittanceFilter(AdmittanceParams(), 1.0)
+    xd, xd_vel = Pose(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)
+    # the reference 1.5 m out, moving outward at 0.5 m/s and along at 1.2 m/s (person: 1 m/s)
+    f.reset(Pose(0.0, 1.5, 0.0), (1.2, 0.5, 0.0), xd, xd_vel)
+    f.confine(xd, xd_vel, (0.0, 0.0, 1.0, 0.0), 1.1)
+    assert math.hypot(xd.x + f.xe[0], xd.y + f.xe[1]) == pytest.approx(1.1)
+    assert xd_vel[1] + f.ve[1] == pytest.approx(0.0)  # no outward speed left
+    assert xd_vel[0] + f.ve[0] == pytest.approx(1.2)  # the along-track speed kept
+    # moving inward, or inside the radius: untouched
+    for start, vel in ((Pose(0.0, 1.0, 0.0), (1.2, 0.5, 0.0)), (Pose(0.0, 1.05, 0.0), (1.0, -0.3, 0.0))):
+        f.reset(start, vel, xd, xd_vel)
+        before = (f.xe, f.ve)
+        f.confine(xd, xd_vel, (0.0, 0.0, 1.0, 0.0), 1.1)
+        assert (f.xe, f.ve) == before
+    # beyond the radius but moving inward: moved onto the circle, the inward speed kept
+    f.reset(Pose(0.0, 1.5, 0.0), (1.0, -0.3, 0.0), xd, xd_vel)
+    f.confine(xd, xd_vel, (0.0, 0.0, 1.0, 0.0), 1.1)
+    assert xd.y + f.xe[1] == pytest.approx(1.1) and xd_vel[1] + f.ve[1] == pytest.approx(-0.3)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("speed", [1.0, 1.3, 1.6])
+def test_approach_during_a_swerve_enters_the_band_and_stays(side: str, speed: float) -> None:
+    """The robot starts 2 m beside a person who swerves 0.8 m toward or away from it
+    while it closes in: once it is inside the comfort band, its admittance reference
+    never leads it out again (the reference lagged outside the band while the robot,
+    faster, had already cut inside it)."""
+    for dev in (-0.8, 0.8):
+        pts = [[0.0, 0.0], [1.5, 0.0], [3.5, dev], [5.5, 0.0], [20.0, 0.0]]
+        sc = Scenario.from_dict({"name": "swerve", "duration": 12.0, "side": side,
+                                 "person": {"model": "path", "speed": speed, "points": pts},
+                                 "robot": {"start_relative": [0.0, 2.0 if side == "left" else -2.0, 0.0]}})
+        m = run(sc, default_config()).metrics()
+        assert m.converged
+        assert m.t_uc == 0.0, (dev, m.t_uc)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("walk", [4.0, 5.0])
+def test_catching_up_with_a_person_who_stops_brakes_in_time(side: str, walk: float) -> None:
+    """The robot starts 4.5 m behind its place and catches up at speed with a person
+    walking 1.2 m/s, who then stops: it brakes so that it ends beside them, past their
+    stopping point by less than the standing hold box (HOLD_ALONG), instead of overrunning
+    and turning round to come back (the inner loop's PD alone overran by half a metre)."""
+    from accompany_ros.core.inner_loop import HOLD_ALONG
+
+    sc = Scenario.from_dict({"name": "stop", "duration": walk + 8.0, "side": side,
+                             "person": {"model": "script", "start": [0.0, 0.0, 0.0],
+                                        "steps": [["walk", walk, 1.2], ["stand", 8.0]]},
+                             "robot": {"start_relative": [-4.5, 1.0 if side == "left" else -1.0, 0.0]}})
+    log = run(sc, default_config())
+    assert float(np.max(log.robot[:, 0] - log.person[-1, 0])) < HOLD_ALONG
+    assert log.metrics().t_uc == 0.0

@@ -28,8 +28,9 @@ from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.giveway import GiveWay
-from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
+from accompany_ros.core.inner_loop import HOLD_SPEED, STAND_DECEL, InnerLoop
 from accompany_ros.core.limits import Limiter
+from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
@@ -56,6 +57,20 @@ PATH_SWITCH_Y = 0.15
 #: ... or, nearer the line, the side it is heading for once its heading points this much
 #: across the path (|sin beta|)
 PATH_SWITCH_HEADING = 0.5
+
+
+def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) -> float:
+    """Fastest forward command that still lets the robot match its reference's speed by
+    the time it reaches it: the reference's speed along the robot's heading plus
+    sqrt(2 STAND_DECEL e_x), ``e_x`` the reference ahead of the robot (m). The inner
+    loop's PD closes a gap at K_pv times the speed difference, which asks for more
+    braking than the base has (a_max) once the robot is catching up at speed: it
+    overran a reference it had caught up with (the person slowing to a stop, the
+    approach from 2 m) and then fell behind it out of the comfort band. Near the
+    reference (e_x below 2 STAND_DECEL / K_pv^2: 8 cm with the shipped K_pv) the PD asks for less and the cap
+    never acts."""
+    v_ref = ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
+    return v_ref + math.sqrt(2.0 * STAND_DECEL * max(e_x, 0.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,10 +175,18 @@ class AccompanyController:
                 v, w = robot_vel
                 vel = (v * math.cos(robot.th), v * math.sin(robot.th), w)
                 self.admittance.reset(robot, vel, xd, xd_vel)
+            if dv == 0.0 and dw == 0.0 and xd == target.pose and not target.forced and not target.tandem:
+                # the reference never leads farther out than the robot already is, nor
+                # beyond the outer half of the band (see AdmittanceFilter.confine);
+                # not while an obstacle shapes the motion or the target
+                r_max = max(0.5 * (cfg.rho_d + COMFORT_BAND[1]), math.hypot(robot.x - person.x, robot.y - person.y))
+                self.admittance.confine(xd, xd_vel, (person.x, person.y, person.vx, person.vy), r_max)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
             out = self.inner.step(dt, robot, ref, ref_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
+            if not standing:
+                v0 = min(v0, closing_cap(robot, ref_vel, out.e_x))
         elif cfg.method == "pid":
             out = pid_follow(self.inner, dt, robot, xd, xd_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active

@@ -21,6 +21,18 @@ obstacle, charges X_e outward and the reference then needs seconds to come back
 kept out of the intimate zone by tracking a reference that the force keeps out of it,
 and by the safety limiter.
 
+The reference is held within reach of the band (:meth:`AdmittanceFilter.confine`, applied
+by the controller while no obstacle shapes the motion): never farther from the person
+than the outer half of the comfort band, (rho_d + 1.2 m) / 2, or than the robot already
+is. The filter is critically damped at 1 rad/s, so after an approach or a swing of the
+person's direction its reference trails X_d by tenths of a metre for a second or two;
+where the robot, faster than its reference (an approach that cut inside the band, a
+bend), was already inside the band, tracking that reference led it out again. The
+bound moves the filter's own state (position onto the circle, the outward velocity
+relative to the person removed), so the filter carries on from a reference inside the
+band instead of winding up outside it; from a robot outside the band the bound is the
+robot's own distance, so the approach keeps the filter's smooth start at the robot.
+
 :func:`stable_step` gives the exact stability bound of this update (T omega_n < 2
 without damping); the tests check it against the control rate, including the
 stiffening the force adds inside rho_d.
@@ -89,8 +101,9 @@ class AdmittanceFilter:
         return xu, (xd_vel[0] + v0, xd_vel[1] + v1, xd_vel[2] + v2)
 
     def confine(self, xd: Pose, xd_vel: Vec3, person: tuple[float, float, float, float], r_max: float) -> None:
-        """Keep the reference within ``r_max`` of the person: X_u beyond it is moved onto
-        the circle and its outward velocity relative to the person removed. ``person`` is
+        """Keep the reference within ``r_max`` of the person (see the module docstring):
+        X_u beyond it is moved onto the circle and its outward velocity relative to the
+        person removed (its tangential and inward velocity are kept). ``person`` is
         (x, y, vx, vy)."""
         px, py, pvx, pvy = person
         ux, uy = xd.x + self.xe[0], xd.y + self.xe[1]

@@ -5,6 +5,12 @@
     avoidance   bd (eq 14-16) | bd2 | apf | vsm | none   -> u = u_0 + sum u_ob
     limiter     velocity box, optional acceleration limit -> published command
 
+The admittance method adds two rules of its own to the paper's filter and inner loop
+(the PID and VSM baselines stay as published): its reference is held within reach of
+the comfort band (:meth:`~accompany_ros.core.admittance.AdmittanceFilter.confine`), and
+the robot closes on a moving reference no faster than it can brake to the
+reference's speed (:func:`closing_cap`).
+
 Time enters as numbers (``t`` in seconds); the controller never reads a clock, so the
 same object runs in the in-process scenario runner, on bag replay and in the ROS node.
 """

@@ -5,6 +5,12 @@
     avoidance   bd (eq 14-16) | bd2 | apf | vsm | none   -> u = u_0 + sum u_ob
     limiter     velocity box, optional acceleration limit -> published command
 
+Two rules beyond the paper: every method closes on the point it tracks (admittance's
+reference, PID's and VSM's X_d) no faster than the base can brake to that point's speed
+(:func:`closing_cap`: the same help for each); and the admittance filter's reference, a
+state the baselines do not have, is held within reach of the comfort band
+(:meth:`~accompany_ros.core.admittance.AdmittanceFilter.confine`).
+
 Time enters as numbers (``t`` in seconds); the controller never reads a clock, so the
 same object runs in the in-process scenario runner, on bag replay and in the ROS node.
 """
@@ -27,10 +33,11 @@ from accompany_ros.core.avoidance.vsm import vsm_term
 from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
-from accompany_ros.core.geometry import wrap
+from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.giveway import GiveWay
-from accompany_ros.core.inner_loop import HOLD_SPEED, InnerLoop
+from accompany_ros.core.inner_loop import HOLD_SPEED, STAND_DECEL, InnerLoop
 from accompany_ros.core.limits import Limiter
+from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import ControllerConfig
 
@@ -58,6 +65,20 @@ PATH_SWITCH_Y = 0.15
 #: ... or, nearer the line, the side it is heading for once its heading points this much
 #: across the path (|sin beta|)
 PATH_SWITCH_HEADING = 0.5
+
+
+def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) -> float:
+    """Fastest forward command that still lets the robot match its reference's speed by
+    the time it reaches it: the reference's speed along the robot's heading plus
+    sqrt(2 STAND_DECEL e_x), ``e_x`` the reference ahead of the robot (m). The inner
+    loop's PD closes a gap at K_pv times the speed difference, which asks for more
+    braking than the base has (a_max) once the robot is catching up at speed: it
+    overran a reference it had caught up with (the person slowing to a stop, the
+    approach from 2 m) and then fell behind it out of the comfort band. Near the
+    reference (e_x below 2 STAND_DECEL / K_pv^2: 8 cm with the shipped K_pv) the PD asks for less and the cap
+    never acts."""
+    v_ref = ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
+    return v_ref + math.sqrt(2.0 * STAND_DECEL * max(e_x, 0.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,17 +184,27 @@ class AccompanyController:
                 v, w = robot_vel
                 vel = (v * math.cos(robot.th), v * math.sin(robot.th), w)
                 self.admittance.reset(robot, vel, xd, xd_vel)
+            if dv == 0.0 and dw == 0.0 and xd == target.pose and not target.forced and not target.tandem:
+                # the reference never leads farther out than the robot already is, nor
+                # beyond the outer half of the band (see AdmittanceFilter.confine);
+                # not while an obstacle shapes the motion or the target
+                r_max = max(0.5 * (cfg.rho_d + COMFORT_BAND[1]), math.hypot(robot.x - person.x, robot.y - person.y))
+                self.admittance.confine(xd, xd_vel, (person.x, person.y, person.vx, person.vy), r_max)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
             out = self.inner.step(dt, robot, ref, ref_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "pid":
+            ref_vel = xd_vel
             out = pid_follow(self.inner, dt, robot, xd, xd_vel, standing)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "vsm":
+            ref_vel = xd_vel
             v0, w0 = vsm_follow(cfg.vsm_follow, robot, xd, xd_vel)
         else:
             raise ValueError(f"unknown method {cfg.method!r}")
+        if not standing:  # every method gets the base's braking limit (see closing_cap)
+            v0 = min(v0, closing_cap(robot, ref_vel, to_body(ref.x - robot.x, ref.y - robot.y, robot.th)[0]))
         if first:
             self.limiter.reset(*robot_vel)
         reverse = None

@@ -50,3 +50,47 @@ def test_reach_filter_never_changes_the_slot_check() -> None:
             if tuple(row) not in keep:
                 assert f._slots_blocked(person, robot, np.array([row])) == (False, False, False)
     assert kept_some > SCENES // 10 and dropped_some > SCENES // 10  # both branches exercised
+
+
+def test_plain_float_slot_check_answers_as_the_segment_arrays() -> None:
+    """With few obstacles the slot check runs on plain floats and stops at the first
+    blocked segment; it gives :func:`formation.blocked` on :meth:`Formation.slot_segments`'
+    answer (own anywhere, own now, other anywhere) on scenes where the slot is often blocked."""
+    rng = np.random.default_rng(11)
+    f = fm.Formation(FormationParams(), "left", 1.0, 0.3)
+    blocked_some = 0
+    for _ in range(SCENES):
+        person, robot, obstacles = _scene(rng)
+        obstacles = obstacles[: fm.FEW_ROWS]
+        obstacles[:, :2] = obstacles[:, :2] * 0.3 + np.array([person.x, person.y]) * 0.7  # pulled in near the pair
+        starts, ends, n = f.slot_segments(person, robot)
+        b = fm.blocked(starts, ends, obstacles, f.robot_radius + f.p.margin)
+        expected = (bool(b[:n].any()), bool(b[0]), bool(b[n:].any()))
+        assert f._slots_blocked(person, robot, obstacles) == expected
+        blocked_some += expected[0]
+    assert SCENES // 10 < blocked_some < SCENES - SCENES // 10  # blocked and free both exercised
+
+
+def test_plain_float_tandem_filter_keeps_what_the_array_one_keeps() -> None:
+    """:meth:`Formation.relevant` in tandem: the plain-float path (few obstacles) keeps
+    the rows the numpy path keeps (forced by far-away padding rows, which it drops)."""
+    rng = np.random.default_rng(5)
+    f = fm.Formation(FormationParams(), "left", 1.0, 0.3)
+    f.tandem = True
+    kept = dropped = 0
+    for _ in range(SCENES // 4):
+        person, robot, obstacles = _scene(rng)
+        th = person.th + math.pi
+        f.trail.clear()
+        for k in range(60, 0, -1):  # the person walked in from behind, the robot on their trail
+            f.trail.append((person.x + k * fm.TRAIL_STEP * math.cos(th), person.y + k * fm.TRAIL_STEP * math.sin(th)))
+        robot = Pose(person.x + 1.5 * math.cos(th), person.y + 1.5 * math.sin(th), person.th)
+        few = obstacles[:4].copy()
+        few[:, :2] = few[:, :2] * 0.15 + np.array([robot.x, robot.y]) * 0.85
+        far = np.column_stack([np.full(fm.FEW_ROWS, 1e3), np.arange(fm.FEW_ROWS, dtype=float), np.full(fm.FEW_ROWS, 0.3)])
+        plain = f.relevant(few, robot, person)
+        arrays = f.relevant(np.vstack([few, far]), robot, person)
+        assert plain.tolist() == arrays.tolist()
+        kept += len(plain)
+        dropped += len(few) - len(plain)
+    assert kept and dropped

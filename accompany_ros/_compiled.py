@@ -8,8 +8,8 @@ SHA-256 of each source it compiled. At import, if any of those sources has chang
 (or the manifest is missing beside a build), every module is imported from its source
 instead: compiled modules call each other directly, so one stale module would run with
 the others' old code. An extension of a module not on the list (left from an older
-build) never runs. ACCOMPANY_PURE_PYTHON=1 runs the sources anyway
-(for comparing the two, and for debugging with pdb).
+build) never runs. ACCOMPANY_PURE_PYTHON=1 runs the sources anyway (for comparing the
+two, and for debugging with pdb).
 
 Only the standard library here: ``setup.py`` reads this file before anything is installed.
 """

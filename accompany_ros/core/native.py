@@ -3,8 +3,10 @@ at run time: mypyc reads them from the source; run as plain Python they do nothi
 
 The step's stateful classes carry ``@mypyc_attr(serializable=True,
 allow_interpreted_subclasses=True)`` so that ``copy.deepcopy`` (the Table 4 trials'
-snapshots) copies them compiled as it does plain; its small frozen value types carry
-``@mypyc_attr(native_class=False)`` (a compiled frozen dataclass cannot be deep-copied).
+snapshots) copies them compiled as it does plain (mypyc's copy needs both); its frozen
+value types that state holds (Pose, PersonState) return themselves from ``__deepcopy__``
+(a compiled frozen dataclass cannot be rebuilt attribute by attribute, and an immutable
+value needs no copy).
 """
 
 from __future__ import annotations

@@ -20,10 +20,11 @@ $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 # runs as plain Python, and a compiled module whose source changed never runs.
 COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py) accompany_ros/_compiled.py
 $(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
-	find accompany_ros -name '*.so' -delete
-	ACCOMPANY_COMPILE=1 $(BIN)/python setup.py -q build_ext --inplace >$(VENV)/compile.log 2>&1 || \
-		echo "mypyc build failed ($(VENV)/compile.log): running plain Python"
-	touch $@
+	@find accompany_ros -name '*.so' -delete
+	@echo "compiling the control step with mypyc (log: $(VENV)/compile.log)"
+	@ACCOMPANY_COMPILE=1 $(BIN)/python setup.py -q build_ext --inplace >$(VENV)/compile.log 2>&1 || \
+		echo "mypyc build failed (see $(VENV)/compile.log): running plain Python"
+	@touch $@
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check accompany_ros test

@@ -30,6 +30,7 @@ from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.pedestrians import BYSTANDER_RADIUS
+from accompany_ros.sim.person import PersonModel
 from accompany_ros.sim.places import SENSOR_RANGE, Places
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SOURCES, SensorParams, SimWorld, WorldParams
@@ -57,7 +58,8 @@ class _Surroundings:
     def step(self, t: float, dt: float, person: PersonState, robot: Pose) -> None:
         if dt > 0.0:
             self.places.step(t, dt, person, robot)
-        self.log.append(self.places.bystanders[:, :2].copy())
+        if not self.places.static:  # a static scene has no bystanders to log
+            self.log.append(self.places.bystanders[:, :2].copy())
 
     def obstacles(self, t: float, robot: Pose, v: float, person: PersonState | None) -> NDArray[np.float64]:
         pl = self.places
@@ -111,10 +113,12 @@ class InProcessRun:
 
     def __init__(self, scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
                  accel_limit: bool | None = None, safety: SafetyLimiter | None = None,
-                 perception: PerceptionParams | None = None) -> None:
+                 perception: PerceptionParams | None = None, person_model: PersonModel | None = None) -> None:
+        """``person_model``: the scenario's walk, already built (a model is a function of
+        time only, so runs of the same walk may share one)."""
         self.scenario = scenario
         self.cfg = dataclasses.replace(cfg, side=scenario.side)
-        self.person_model = scenario.person_model()
+        self.person_model = scenario.person_model() if person_model is None else person_model
         duration = min(scenario.duration, self.person_model.duration + 5.0)
         self.dt = 1.0 / self.cfg.rate_hz
         self.n = int(round(duration / self.dt)) + 1

@@ -100,7 +100,7 @@ class ObstacleTrials:
             raise ValueError("ObstacleTrials needs a scenario without obstacles, walls or bystanders, sensing centres")
         self.scenario, self.cfg, self.accel_limit = scenario, cfg, accel_limit
         sim = InProcessRun(scenario, cfg, accel_limit=accel_limit)
-        self.n, self.dt = sim.n, sim.dt
+        self.n, self.dt, self.person_model = sim.n, sim.dt, sim.person_model
         self.snapshots: dict[int, tuple[object, object]] = {}
         rows, walk, here, dist, segs = [], [], [], [], []
         formation = sim.ctrl.formation
@@ -152,7 +152,8 @@ class ObstacleTrials:
         near = np.flatnonzero(self._within(obs[0], 0.0))
         first = int(near[0]) if len(near) else self.n
         start = (min(first, self.n - 1) // SNAPSHOT_EVERY) * SNAPSHOT_EVERY
-        sim = InProcessRun(self.scenario.with_obstacles(obs), self.cfg, accel_limit=self.accel_limit)
+        sim = InProcessRun(self.scenario.with_obstacles(obs), self.cfg, accel_limit=self.accel_limit,
+                           person_model=self.person_model)
         sim.ctrl, sim.robot = copy.deepcopy(self.snapshots[start])  # type: ignore[assignment]
         log = np.empty_like(self.log)
         log[:start] = self.log[:start]

@@ -20,7 +20,9 @@ MIN_DISTANCE = 0.02
 def rows(obstacles: NDArray[np.float64]) -> list[list[float]]:
     """The obstacle rows (x, y, r) as plain floats: iterating a numpy array row by row
     costs far more than the few operations done per row."""
-    out: list[list[float]] = np.asarray(obstacles, dtype=float).tolist()
+    arr = obstacles if isinstance(obstacles, np.ndarray) and obstacles.dtype == np.float64 else \
+        np.asarray(obstacles, dtype=float)
+    out: list[list[float]] = arr.tolist()
     return out
 
 

@@ -189,9 +189,9 @@ class Formation:
         obs = obstacles.tolist()
         horizon = self.p.lookahead if math.hypot(person.vx, person.vy) > WALKING else 0.0
         walk = walk_samples(person, horizon, CHECK_STEP)
-        out = []
+        rho_d, out = self.rho_d, []
         for side in (self.side, OTHER[self.side]):
-            ad, rho_d = alpha_desired(side), self.rho_d
+            ad = alpha_desired(side)
             now = hit = False
             for k, (x, y, th) in enumerate(walk):
                 if _segment_blocked(x, y, x + rho_d * math.cos(th + ad), y + rho_d * math.sin(th + ad), obs, clearance):

@@ -31,8 +31,9 @@ approach so far. The rest of the trial is then obstacle-free control from a stat
 the obstacle-free walk's: no closer approach, no other return time. A trial that never
 settles runs to the end of the walk. The check runs every CHECK_EVERY steps; where it
 finds the post within reach again further on (the figure-8 passes some posts twice), the
-next check waits until past that step, where the answer could first change. The verdicts equal those of full runs (the test
-compares every field of both on random and paper placements for every method).
+next check waits until past that step, where the answer could first change. The
+verdicts equal those of full runs (the test compares every field of both on random and
+paper placements for every method).
 """
 
 from __future__ import annotations

@@ -68,15 +68,15 @@ PATH_SWITCH_HEADING = 0.5
 
 
 def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) -> float:
-    """Fastest forward command that still lets the robot match its reference's speed by
-    the time it reaches it: the reference's speed along the robot's heading plus
-    sqrt(2 STAND_DECEL e_x), ``e_x`` the reference ahead of the robot (m). The inner
-    loop's PD closes a gap at K_pv times the speed difference, which asks for more
-    braking than the base has (a_max) once the robot is catching up at speed: it
-    overran a reference it had caught up with (the person slowing to a stop, the
-    approach from 2 m) and then fell behind it out of the comfort band. Near the
-    reference (e_x below 2 STAND_DECEL / K_pv^2: 8 cm with the shipped K_pv) the PD asks for less and the cap
-    never acts."""
+    """Fastest forward command that still lets the robot match the speed of the point it
+    tracks (admittance's reference, PID's and VSM's X_d) by the time it reaches it: that
+    point's speed along the robot's heading plus sqrt(2 STAND_DECEL e_x), ``e_x`` the
+    point ahead of the robot (m). A following law closes a gap in proportion to it (the
+    PD at K_pv times the speed difference), which asks for more braking than the base
+    has (a_max) once the robot is catching up at speed: it overran a point it had caught
+    up with (the person slowing to a stop, the approach from 2 m) and then fell behind
+    it out of the comfort band. Near the point (for the PD, e_x below 2 STAND_DECEL /
+    K_pv^2: 8 cm with the shipped K_pv) the law asks for less and the cap never acts."""
     v_ref = ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
     return v_ref + math.sqrt(2.0 * STAND_DECEL * max(e_x, 0.0))
 

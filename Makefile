@@ -33,9 +33,10 @@ lint: $(BIN)/.installed
 test: lint $(BIN)/.compiled
 	$(BIN)/pytest
 
-# everything but the tests that start processes or a DDS graph, and the long in-process ones
+# everything but the tests that start processes or a DDS graph, and the long in-process ones,
+# one worker per core
 test-fast: lint $(BIN)/.compiled
-	$(BIN)/pytest -m "not graph and not slow"
+	$(BIN)/pytest -n auto -m "not graph and not slow"
 
 demo: $(BIN)/.compiled
 	$(BIN)/accompany demo

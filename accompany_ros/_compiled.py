@@ -3,8 +3,9 @@ from running.
 
 ``make`` builds them in place (``ACCOMPANY_COMPILE=1 python setup.py build_ext
 --inplace``); ``pip install`` and colcon leave them out unless ACCOMPANY_COMPILE=1 is
-set, and the package runs the same sources as plain Python. A build writes MANIFEST: the
-SHA-256 of each source it compiled. At import, if any of those sources has changed since
+set, and the package runs the same sources as plain Python. An in-place build writes
+MANIFEST: the SHA-256 of each source it compiled (a wheel built with ACCOMPANY_COMPILE=1
+carries none, so it runs its sources). At import, if any of those sources has changed since
 (or the manifest is missing beside a build), every module is imported from its source
 instead: compiled modules call each other directly, so one stale module would run with
 the others' old code. An extension of a module not on the list (left from an older

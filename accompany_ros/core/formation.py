@@ -98,7 +98,8 @@ def _segment_blocked(ax: float, ay: float, bx: float, by: float, obstacles: list
 
 
 def _walk_point(person: PersonState, speed: float, t: float) -> tuple[float, float]:
-    """Where :func:`accompany.predict_walk`'s constant-turn walk is after ``t`` seconds."""
+    """Where :func:`accompany.walk_samples`' constant-turn walk is after ``t`` seconds
+    (between its samples: the reach discs need the arc's midpoint)."""
     if abs(person.w) > 1e-6:
         th = person.th + person.w * t
         return (person.x + speed / person.w * (math.sin(th) - math.sin(person.th)),

@@ -220,6 +220,7 @@ def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
         assert s["runs"] == 2 and 0.0 <= s["t_uc_zero_frac"] <= 1.0
         assert set(s["e_rms_median"]) == {"rho", "alpha", "beta"} and set(s["v_rms_median"]) == {"v", "w"}
         assert s["min_person_distance"] > 0.0
+        assert sum(s["t_uc_by_situation"].values()) == pytest.approx(s["t_uc_sum"], abs=1e-9)
 
 
 def test_table3_reports_the_steady_reduction() -> None:
@@ -229,3 +230,30 @@ def test_table3_reports_the_steady_reduction() -> None:
     # reduction is smaller, but admittance still moves more smoothly
     for b in ("pid", "vsm"):
         assert 0.0 < steady[b] < full[b]
+
+
+def _person_path(t: Any, speed: Any, heading: Any) -> Any:
+    """(N, 3) person poses walking at ``speed`` (N,) along ``heading`` (N,)."""
+    dt = np.diff(t, prepend=t[0])
+    return np.column_stack([np.cumsum(speed * np.cos(heading) * dt), np.cumsum(speed * np.sin(heading) * dt), heading])
+
+
+def test_out_of_band_time_is_split_by_what_the_person_does() -> None:
+    """A robot held 1 m to the person's left that drifts out to 1.3 m in four 1 s
+    windows: before it first reached its place (approach), with the person standing,
+    turning, and walking straight; each second lands in its own situation and the
+    parts sum to T_uc."""
+    t = np.arange(0.0, 40.0, 0.01)
+    speed = np.where((t >= 10.0) & (t < 16.0), 0.0, 1.0)  # stands 10-16 s
+    heading = np.where(t < 24.0, 0.0, np.minimum(t - 24.0, 0.8))  # turns 0.8 rad over 24-24.8 s
+    person = _person_path(t, speed, heading)
+    rho = np.full(len(t), 1.0)
+    for t0 in (1.0, 13.0, 24.4, 33.0):  # approach, standing, turning, walking
+        rho[(t >= t0) & (t < t0 + 1.0)] = 1.3
+    lag = np.where(t < 3.0, 0.5, 0.0)  # in the band but behind its place (alpha) until 3 s
+    a = heading + math.pi / 2 + lag
+    robot = np.column_stack([person[:, 0] + rho * np.cos(a), person[:, 1] + rho * np.sin(a), heading])
+    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    parts = walks.situations(tr)
+    assert parts == pytest.approx({"approach": 1.0, "standing": 1.0, "turning": 1.0, "walking": 1.0}, abs=0.02)
+    assert sum(parts.values()) == pytest.approx(tr.metrics().t_uc, abs=1e-9)

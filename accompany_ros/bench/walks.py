@@ -11,8 +11,10 @@ pipeline; ``truth``: the true person state into the controller). A run lasts the
 track plus the runner's 5 s after the person's last sample.
 
 Per method: the fraction of runs with T_uc 0, summed T_uc, the closest approach to the
-person over all runs, the medians of the per-run E_RMS and V_RMS, and the worst runs
-(most T_uc, then closest approach) named by file, track and side.
+person over all runs, the medians of the per-run E_RMS and V_RMS, the worst runs
+(most T_uc, then closest approach) named by file, track and side, and where the summed
+T_uc comes from (:func:`situations`: the approach, a standing person, a turning person,
+or plain walking), so that a change to the controller shows which situation it helped.
 """
 
 from __future__ import annotations
@@ -26,12 +28,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
 from accompany_ros.core.errors import AccompanyError
-from accompany_ros.core.metrics import INTIMATE
+from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors, sample_dt
 from accompany_ros.core.params import METHODS, ControllerConfig, config_dir
-from accompany_ros.sim.person import STANDING, read_tracks
+from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.sim.person import STANDING, WALKING, read_tracks
 from accompany_ros.sim.runner import SENSING, run_sensing
 from accompany_ros.sim.scenario import Scenario
 
@@ -46,6 +50,17 @@ WORST = 5
 #: the default pedestrian files: the shared data folder next to the project checkout
 DEFAULT_FOLDER = config_dir().parent.parent / "shared" / "data" / "pedestrians"
 DEFAULT_FILES = ("biwi_hotel.txt", "crowds_zara01.txt")
+
+
+#: what the person was doing while the robot was out of the comfort band (:func:`situations`)
+SITUATIONS = ("approach", "standing", "turning", "walking")
+#: the robot has reached its place once within this of rho_d (m) and of alpha_d (rad)
+REACHED = (0.1, 0.2)
+#: the person's speed is their displacement over this long (s): a 2.5 Hz track's steps are noise
+SPEED_WINDOW = 0.5
+#: a person who turned their walking direction more than this (rad) over the last
+#: TURN_WINDOW (s) is turning
+TURN_ANGLE, TURN_WINDOW = 0.3, 1.0
 
 
 class WalksError(AccompanyError):
@@ -72,13 +87,51 @@ def track_scenario(path: Path, track_id: int, side: str) -> Scenario:
         "robot": {"start_relative": [0.0, offset, 0.0]}})
 
 
+def situations(tr: Trajectory) -> dict[str, float]:
+    """T_uc split by what the person was doing at each out-of-band sample, first match:
+    ``approach`` before the robot first reached its place (REACHED), ``standing`` with
+    the person slower than sim.person.WALKING now or TURN_WINDOW before (a stop and the
+    walk-off after it), ``turning`` with their walking direction turned by more than
+    TURN_ANGLE over the last TURN_WINDOW, else ``walking``. Samples count from the first
+    entry into the band, as T_uc does; the parts sum to T_uc."""
+    t, rho_d = tr.t, tr.rho_d
+    err = errors(tr.robot, tr.person, tr.sides, rho_d)
+    rho = err[:, 0] + rho_d
+    inside = (rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])
+    out = np.zeros(len(t), dtype=bool)
+    if inside.any():
+        out[int(np.argmax(inside)):] = True
+    out &= ~inside
+    reached = (np.abs(err[:, 0]) <= REACHED[0]) & (np.abs(err[:, 1]) <= REACHED[1])
+    approach = np.arange(len(t)) < (int(np.argmax(reached)) if reached.any() else len(t))
+
+    def before(window: float) -> NDArray[np.int64]:  # index of the sample `window` earlier
+        return np.clip(np.searchsorted(t, t - window), 0, len(t) - 1)
+
+    back = before(SPEED_WINDOW)
+    span = t - t[back]
+    speed = np.hypot(*(tr.person[:, :2] - tr.person[back, :2]).T) / np.where(span > 0.0, span, np.inf)
+    turned = np.abs(np.angle(np.exp(1j * (tr.person[:, 2] - tr.person[before(TURN_WINDOW), 2]))))
+    standing = (speed < WALKING) | (speed[before(TURN_WINDOW)] < WALKING)
+    turning = turned > TURN_ANGLE
+    dt = sample_dt(t)
+    parts: dict[str, float] = {}
+    left = out.copy()
+    for name, mask in zip(SITUATIONS, (approach, standing, turning, np.ones(len(t), dtype=bool)), strict=True):
+        hit = left & mask
+        parts[name] = float(np.sum(dt[hit]))
+        left &= ~hit
+    return parts
+
+
 def _job(job: tuple[str, int, str, str, ControllerConfig, str]) -> dict[str, Any]:
     path, tid, side, method, cfg, sensing = job
     sc = track_scenario(Path(path), tid, side)
-    m = run_sensing(sc, dataclasses.replace(cfg, method=method), sensing).metrics()
+    tr = run_sensing(sc, dataclasses.replace(cfg, method=method), sensing)
+    m = tr.metrics()
     return {"file": Path(path).name, "track": tid, "side": side, "method": method, "duration_s": m.duration_s,
             "t_uc": m.t_uc, "min_person_distance": m.min_person_distance, "e_rms": m.e_rms, "v_rms": m.v_rms,
-            "converged": m.converged}
+            "converged": m.converged, "t_uc_by_situation": situations(tr)}
 
 
 def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -88,6 +141,7 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "runs": len(runs),
         "t_uc_zero_frac": float(np.mean(t_uc == 0.0)),
         "t_uc_sum": float(np.sum(t_uc)),
+        "t_uc_by_situation": {k: float(sum(r["t_uc_by_situation"][k] for r in runs)) for k in SITUATIONS},
         "min_person_distance": float(min(r["min_person_distance"] for r in runs)),
         "closer_than_intimate": int(sum(r["min_person_distance"] < INTIMATE for r in runs)),
         "e_rms_median": {k: float(np.median([r["e_rms"][k] for r in runs])) for k in ("rho", "alpha", "beta")},
@@ -117,6 +171,7 @@ def format_walks(res: dict[str, Any]) -> str:
         ("runs", lambda s: f"{s['runs']}"),
         ("runs with T_uc 0", lambda s: f"{s['t_uc_zero_frac']:.1%}"),
         ("summed T_uc (s)", lambda s: f"{s['t_uc_sum']:.1f}"),
+        *((f"  T_uc {k} (s)", lambda s, k=k: f"{s['t_uc_by_situation'][k]:.1f}") for k in SITUATIONS),
         ("closest approach (m)", lambda s: f"{s['min_person_distance']:.2f}"),
         (f"runs closer than {INTIMATE} m", lambda s: f"{s['closer_than_intimate']}"),
         ("E_RMS rho median (m)", lambda s: f"{s['e_rms_median']['rho']:.3f}"),

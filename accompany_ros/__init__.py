@@ -14,3 +14,5 @@ from accompany_ros._compiled import activate as _activate
 
 #: whether the control step runs the mypyc-compiled modules (``accompany_ros._compiled``)
 COMPILED = _activate()
+#: how the benches name what ran
+BUILD = "compiled" if COMPILED else "plain Python"

@@ -81,5 +81,5 @@ def run_step(args: argparse.Namespace) -> int:
         print(json.dumps(res.to_dict()))
     else:
         print(f"{res.scenario}: {res.steps} steps, p50 {res.p50_us:.1f} us, p99 {res.p99_us:.1f} us per step, "
-              f"{res.real_time_factor:.0f}x real time on one core ({'compiled' if res.compiled else 'plain Python'})")
+              f"{res.real_time_factor:.0f}x real time on one core ({accompany_ros.BUILD})")
     return 0

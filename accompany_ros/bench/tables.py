@@ -320,7 +320,7 @@ def cmd_table4(args: argparse.Namespace) -> int:
                  progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods, rows=rows)
     res["elapsed_s"], res["compiled"] = time.perf_counter() - t0, accompany_ros.COMPILED
     print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores, "
-          f"{'compiled' if accompany_ros.COMPILED else 'plain Python'})")
+          f"{accompany_ros.BUILD})")
     return 0
 
 

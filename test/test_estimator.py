@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from accompany_ros.core.geometry import wrap
-from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
+from accompany_ros.runtime.estimator import MEAS_FLOOR, NOISE_MARGIN, EstimatorParams, PersonEstimator
 
 
 def _irregular_times(duration: float, rate: float, seed: int = 0) -> np.ndarray:
@@ -219,3 +220,29 @@ def test_path_direction_ignores_a_sway() -> None:
 
     path, filters = worst(EstimatorParams()), worst(FILTERS)
     assert path < 0.1 and path < 0.5 * filters, (path, filters)
+
+
+
+def _assumed_noise(noise: float, times: np.ndarray, seed: int = 3) -> float:
+    """The noise (m) the filters assume after a walk that speeds up from 0.5 to 1.5 m/s
+    over 4 s and walks on, seen at ``times`` with white position noise ``noise`` (m)."""
+    rng = np.random.default_rng(seed)
+    est = PersonEstimator()
+    for t in times:
+        x = 0.5 * t + 0.125 * min(t, 4.0) ** 2 + max(t - 4.0, 0.0)
+        est.update(float(t), x + rng.normal(0.0, noise), 2.0 + rng.normal(0.0, noise))
+    return math.sqrt(est.meas_var())
+
+
+def test_filters_assume_the_sources_own_noise_where_it_is_lower_than_configured() -> None:
+    """The estimator measures the source's noise from its second differences, on regular
+    and irregular sample intervals alike, and assumes NOISE_MARGIN times it, between
+    MEAS_FLOOR and the configured meas_sigma: a 2 mm motion-capture source is filtered
+    as 5 mm (not 3 cm, which trailed the walk), a 1 cm one as 2 cm, a 5 cm one as the
+    configured 3 cm (never less smoothing than configured)."""
+    vicon = np.arange(0.0, 8.0, 0.01)
+    jittery = _irregular_times(8.0, 60.0)
+    assert _assumed_noise(0.002, vicon) == pytest.approx(MEAS_FLOOR)
+    for times in (vicon, jittery):
+        assert _assumed_noise(0.01, times) == pytest.approx(NOISE_MARGIN * 0.01, rel=0.15)
+        assert _assumed_noise(0.05, times) == pytest.approx(EstimatorParams().meas_sigma)

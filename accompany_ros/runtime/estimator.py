@@ -41,6 +41,16 @@ rotates the desired pose about the person at rho_d, which costs alpha but not rh
 Until a walk has covered the window, and with ``direction_window`` 0, the filters'
 direction stays. Standing, stopping and resuming are as above.
 
+The measurement noise the filters assume is ``meas_sigma`` at most: the estimator
+measures the source's own noise from the second differences of the raw positions (at
+100 Hz a walk's acceleration moves a position by a tenth of a millimetre between three
+samples, so what is left is noise) and assumes NOISE_MARGIN times that where it is
+lower, down to MEAS_FLOOR (the walk model's own errors ride on the sensor's: a filter
+that assumed just the sensor's noise followed it into the desired pose). A filter that
+assumed 3 cm of noise from a 2 mm motion-capture source trailed the walk by more than
+it had to, and the desired pose beside the person with it; a source noisier than
+``meas_sigma`` / NOISE_MARGIN gets the configured smoothing, as before.
+
 A measurement further from the prediction than a person can move in the elapsed time
 (``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
 ``reinit_after`` consecutive rejections the filter restarts at the new position, so a
@@ -102,6 +112,16 @@ V0_SIGMA = 1.5
 STEADY_WINDOWS = 2.0
 
 
+#: the filters assume this many times the measured noise (standard deviations) ...
+NOISE_MARGIN = 2.0
+#: ... and at least this, m: below it the walk model's own errors dominate
+MEAS_FLOOR = 0.005
+#: time constant of the measured noise's low-pass, s
+NOISE_TAU = 2.0
+#: second differences over a longer sample interval (a dropout) are not noise samples, s
+NOISE_MAX_DT = 0.1
+
+
 #: initial uncertainty of the turn model, started from a walking constant-velocity track
 TURN_TH0_SIGMA = 0.2  # rad
 TURN_V0_SIGMA = 0.3  # m/s
@@ -115,14 +135,14 @@ class TurnTracker:
     random walks driven by white noise of ``speed_sigma`` and ``turn_sigma``.
     """
 
-    def __init__(self, p: EstimatorParams, t: float, x: float, y: float, th: float, v: float) -> None:
+    def __init__(self, p: EstimatorParams, t: float, x: float, y: float, th: float, v: float, r2: float) -> None:
+        """``r2``: the position measurement variance, m^2."""
         self.p = p
         self.t = t
         self.x = np.array([x, y, th, v, 0.0])
-        r2 = p.meas_sigma**2
         self.P = np.diag([r2, r2, TURN_TH0_SIGMA**2, TURN_V0_SIGMA**2, TURN_W0_SIGMA**2])
 
-    def update(self, t: float, x: float, y: float) -> None:
+    def update(self, t: float, x: float, y: float, r2: float) -> None:
         dt = t - self.t
         px, py, th, v, w = (float(a) for a in self.x)
         c, s = math.cos(th), math.sin(th)
@@ -136,7 +156,7 @@ class TurnTracker:
         Q = G @ np.diag([self.p.speed_sigma**2, self.p.turn_sigma**2]) @ G.T
         xp = np.array([px + v * c * dt, py + v * s * dt, th + w * dt, v, w])
         Pp = F @ self.P @ F.T + Q
-        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        S = Pp[:2, :2] + np.eye(2) * r2
         K = Pp[:, :2] @ np.linalg.inv(S)
         self.x = xp + K @ np.array([x - xp[0], y - xp[1]])
         self.P = Pp - K @ Pp[:2, :]
@@ -178,6 +198,9 @@ class PersonEstimator:
         self._path_rate = 0.0  # low-passed rate of change of _path_dir, rad/s
         # (path length, x, y) of the filtered positions while walking, for direction_window
         self._path: collections.deque[tuple[float, float, float]] = collections.deque()
+        self._raw: collections.deque[tuple[float, float, float]] = collections.deque(maxlen=2)
+        self._noise2 = self.p.meas_sigma**2  # measured noise variance per axis, m^2
+        self._noise_n = 0  # second differences measured
         # (path length, turn rate) over the last direction_window of path
         self._rates: collections.deque[tuple[float, float]] = collections.deque()
 
@@ -205,13 +228,15 @@ class PersonEstimator:
         self._path.clear()
         self._rates.clear()
         self._path_dir, self._path_rate = None, 0.0
+        self._raw.clear()
+        self._noise2, self._noise_n = self.p.meas_sigma**2, 0
         if initial_heading is not None:
             self.heading = initial_heading
 
     def _start(self, t: float, x: float, y: float) -> None:
         self.t = t
         self.x = np.array([x, y, 0.0, 0.0])
-        r2 = self.p.meas_sigma**2
+        r2 = self.meas_var()
         self.P = np.diag([r2, r2, V0_SIGMA**2, V0_SIGMA**2])
         self.turn_rate = 0.0
         self.rejected_in_row = 0
@@ -255,7 +280,8 @@ class PersonEstimator:
                 return True
             return False
         self.rejected_in_row = 0
-        S = Pp[:2, :2] + np.eye(2) * self.p.meas_sigma**2
+        self._measure_noise(t, x, y)
+        S = Pp[:2, :2] + np.eye(2) * self.meas_var()
         K = Pp[:, :2] @ np.linalg.inv(S)
         self.x = xp + K @ innov
         self.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ Pp
@@ -264,6 +290,30 @@ class PersonEstimator:
         self._update_turn(t, x, y)
         self._update_path_direction(dt)
         return True
+
+    def meas_var(self) -> float:
+        """The position measurement variance the filters assume (m^2): NOISE_MARGIN
+        times the measured noise, between MEAS_FLOOR and ``meas_sigma`` (see the
+        module docstring)."""
+        return min(self.p.meas_sigma**2, max(NOISE_MARGIN**2 * self._noise2, MEAS_FLOOR**2))
+
+    def _measure_noise(self, t: float, x: float, y: float) -> None:
+        """Low-pass the noise variance seen in the second difference of the last three
+        raw positions: with intervals dt1, dt2 and r = dt2 / dt1, the residual
+        p2 - p1 - r (p1 - p0) of white noise of variance s2 per axis has variance
+        (1 + (1 + r)^2 + r^2) s2 per axis. The first samples are averaged (the
+        configured noise is only the prior until then), then low-passed over NOISE_TAU."""
+        raw = self._raw
+        if len(raw) == 2:
+            (t0, x0, y0), (t1, x1, y1) = raw
+            dt1, dt2 = t1 - t0, t - t1
+            if 0.0 < dt1 <= NOISE_MAX_DT and 0.0 < dt2 <= NOISE_MAX_DT:
+                r = dt2 / dt1
+                dx, dy = x - x1 - r * (x1 - x0), y - y1 - r * (y1 - y0)
+                sample = (dx * dx + dy * dy) / (2.0 * (1.0 + (1.0 + r) ** 2 + r * r))
+                self._noise_n += 1
+                self._noise2 += max(dt2 / (NOISE_TAU + dt2), 1.0 / self._noise_n) * (sample - self._noise2)
+        raw.append((t, x, y))
 
     def _update_path_direction(self, dt: float) -> None:
         """While walking, the walking direction is that of the displacement over the last
@@ -312,13 +362,14 @@ class PersonEstimator:
         if not self._moving:
             self.turn = None
         elif self.turn is not None:
-            self.turn.update(t, x, y)
+            self.turn.update(t, x, y, self.meas_var())
             self.heading, self.turn_rate = self.turn.heading, self.turn.turn_rate
         else:
             vx, vy = float(self.x[2]), float(self.x[3])
             speed = math.hypot(vx, vy)
             if speed >= self.p.turn_model_speed:
-                self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed)
+                self.turn = TurnTracker(self.p, t, float(self.x[0]), float(self.x[1]), math.atan2(vy, vx), speed,
+                                        self.meas_var())
 
     def _hold_stop_direction(self) -> None:
         """The direction of the last STOP_DISPLACEMENT walked: the velocity's direction

@@ -255,11 +255,13 @@ def _cadence(cmds: list[tuple[float, float, float, float]], t0: float, t1: float
 
 
 def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
-    """/obstacles at 2 kHz (2,000 centres each), then 100k-centre arrays: commands keep
-    coming at >= 98 per second with no gap over 50 ms (the controller's stamps). On a
-    machine so loaded that the quiet loop itself misses that, the floods may cost no
-    more than the quiet loop's own cadence (before: 66-77 commands per second, gaps of
-    0.9-4.3 s)."""
+    """/obstacles at 2 kHz (2,000 centres each), then 100k-centre arrays, then person
+    poses flooded: commands keep coming at 90 % of the quiet loop's own rate or more,
+    with no gap over 100 ms (ten control periods) or 1.5 times the quiet loop's longest
+    (the controller's stamps). The defect this guards against stalled the loop: 66-77
+    commands per second, gaps of 0.9-4.3 s. How many ticks a flood costs depends on the
+    machine (3-5 of 100 a second on a 2-core box whose control step takes 33 us, none
+    on one at 20 us), so the bound is on stalling, not on a machine's speed."""
     with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
         rig = Rig(env)
         try:
@@ -307,7 +309,7 @@ def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
           f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms; "
           f"person poses at {pose_rate:.0f} Hz: {rate_pose:.1f} cmd/s, longest gap {gap_pose * 1e3:.0f} ms")
     assert small_rate > 1000.0, small_rate  # the probe itself kept up a flood
-    min_rate, max_gap = min(98.0, rate_quiet - 2.0), max(0.05, 1.5 * gap_quiet)
+    min_rate, max_gap = 0.9 * rate_quiet, max(0.1, 1.5 * gap_quiet)
     assert rate_small >= min_rate and gap_small <= max_gap, (rate_small, gap_small, rate_quiet, gap_quiet)
     assert rate_big >= min_rate and gap_big <= max_gap, (rate_big, gap_big, rate_quiet, gap_quiet)
     assert rate_pose >= min_rate and gap_pose <= max_gap, (rate_pose, gap_pose, rate_quiet, gap_quiet)

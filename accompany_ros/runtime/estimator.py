@@ -76,7 +76,8 @@ class EstimatorParams:
     """Constant-velocity person tracker."""
 
     accel_sigma: float = param(1.5, "white-acceleration noise of the walk model", "m/s^2", 0.01, 20.0)
-    meas_sigma: float = param(0.03, "position measurement noise", "m", 1e-4, 1.0)
+    meas_sigma: float = param(0.03, "largest position measurement noise the filters assume (a quieter source: "
+                              "twice its measured noise, at least 5 mm)", "m", 1e-4, 1.0)
     heading_speed: float = param(0.2, "hold the walking direction below this speed", "m/s", 0.0, 2.0)
     turn_tau: float = param(0.3, "time constant of the turn-rate low-pass", "s", 0.0, 5.0)
     max_speed: float = param(3.0, "fastest a person moves (glitch gate)", "m/s", 0.1, 20.0)

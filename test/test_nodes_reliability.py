@@ -260,7 +260,7 @@ def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
     with no gap over 100 ms (ten control periods) or 1.5 times the quiet loop's longest
     (the controller's stamps). The defect this guards against stalled the loop: 66-77
     commands per second, gaps of 0.9-4.3 s. How many ticks a flood costs depends on the
-    machine (3-5 of 100 a second on a 2-core box whose control step takes 33 us, none
+    machine (3-5 of 100 a second on a 2-core box whose control step takes 33 us, under 2
     on one at 20 us), so the bound is on stalling, not on a machine's speed."""
     with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
         rig = Rig(env)

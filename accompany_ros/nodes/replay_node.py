@@ -7,7 +7,9 @@ typed by the bag's connection. Timing follows the log times, scaled by ``--rate`
 ``--start`` seconds into the bag. ``--clock`` also publishes ``/clock`` from the log time,
 so nodes with ``use_sim_time`` follow the bag. ``--wait`` holds the start for up to that
 many seconds until every topic has a subscriber (DDS discovery takes a moment; messages
-published before a subscriber matched are not delivered).
+published before a subscriber matched are not delivered), then MATCH_SETTLE more: the
+publisher sees the subscriber before the subscriber has matched the publisher, and a
+first message sent in between was lost on a slow machine.
 
 Types: a topic is played only if its type is an installed ROS interface
 (:mod:`accompany_ros.nodes.interfaces`); the bag never chooses which module is imported.
@@ -108,6 +110,10 @@ def offered_qos(conn: Connection) -> QoSProfile:
     )
 
 
+#: after every topic has a subscriber, the start waits this much longer (s; see the module docstring)
+MATCH_SETTLE = 0.5
+
+
 def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     assert isinstance(node, ReplayNode)
     o = node.opts
@@ -115,6 +121,10 @@ def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
     deadline = time.monotonic() + o.wait
     while time.monotonic() < deadline and any(pub.get_subscription_count() == 0 for pub in node.pubs.values()):
         executor.spin_once(timeout_sec=0.05)
+    if o.wait > 0.0:
+        settle = time.monotonic() + MATCH_SETTLE
+        while (left := settle - time.monotonic()) > 0.0:
+            executor.spin_once(timeout_sec=min(left, 0.05))
     wall0 = time.monotonic()
     for conn, logtime, raw in node.reader.messages(connections=node.conns, start=t_first):
         target = wall0 + (logtime - t_first) * 1e-9 / o.rate

@@ -246,3 +246,24 @@ def test_filters_assume_the_sources_own_noise_where_it_is_lower_than_configured(
     for times in (vicon, jittery):
         assert _assumed_noise(0.01, times) == pytest.approx(NOISE_MARGIN * 0.01, rel=0.15)
         assert _assumed_noise(0.05, times) == pytest.approx(EstimatorParams().meas_sigma)
+
+
+def test_a_restarted_track_does_not_count_its_jump_as_noise() -> None:
+    """The restart after ``reinit_after`` rejections begins a new noise history: the
+    first second difference after it must not span the jump (here 5 rejections, so the
+    interval across it is shorter than NOISE_MAX_DT), which would inflate the assumed
+    noise to the configured maximum for about NOISE_TAU."""
+    est = PersonEstimator(EstimatorParams(reinit_after=5.0))
+    t = 0.0
+    for _ in range(300):
+        t += 0.01
+        est.update(t, 0.0, 0.0)
+    assert math.sqrt(est.meas_var()) == pytest.approx(MEAS_FLOOR)
+    restarts = est.restarts
+    while est.restarts == restarts:  # the person really is 5 m away now
+        t += 0.01
+        est.update(t, 5.0, 0.0)
+    for _ in range(3):
+        t += 0.01
+        assert est.update(t, 5.0, 0.0)
+    assert math.sqrt(est.meas_var()) == pytest.approx(MEAS_FLOOR)

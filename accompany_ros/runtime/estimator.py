@@ -242,6 +242,8 @@ class PersonEstimator:
         self.turn_rate = 0.0
         self.rejected_in_row = 0
         self.turn = None
+        # the noise measurement must not difference across the jump that restarted the track
+        self._raw.clear()
 
     def _predicted(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         F = np.eye(4)

@@ -151,10 +151,9 @@ def test_direction_held_after_a_stop_is_the_one_walked() -> None:
 def test_path_direction_tracks_a_circle_without_lag() -> None:
     """The documented reading: while walking, the direction is the chord over the last
     direction_window of path, which on a circle points the way the path went half a
-    window back (window / 2r behind the tangent, 0.23 rad here); once the turn has held
+    window back (window / 2r behind the tangent, 0.13 rad here); once the turn has held
     for STEADY_WINDOWS windows it is turned on by its rate over the time the last half
-    window took, and the lag is gone (to within 0.015 rad on average, 0.05 at worst).
-    The turn rate is the circle's."""
+    window took, and the lag is gone. The turn rate is the circle's."""
     r, v = 3.0, 1.0
     rng = np.random.default_rng(2)
     est = PersonEstimator()
@@ -166,7 +165,7 @@ def test_path_direction_tracks_a_circle_without_lag() -> None:
             s = est.state()
             errs.append((wrap(s.th - a), s.w - v / r))
     e = np.array(errs)
-    assert abs(e[:, 0].mean()) < 0.015 and np.abs(e[:, 0]).max() < 0.05
+    assert abs(e[:, 0].mean()) < 0.01 and np.abs(e[:, 0]).max() < 0.05
     assert abs(e[:, 1].mean()) < 0.02
 
 

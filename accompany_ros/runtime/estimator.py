@@ -22,31 +22,24 @@ model (``turn_model_speed`` above ``max_speed``) the turn rate is the low-passed
 change of the velocity's direction.
 
 What "the direction a person walks" means, while walking: the direction of their
-displacement over the last ``direction_window`` of path (1.4 m, one stride: two steps
-of an adult's 0.7 m). The velocity's direction, from either filter, follows every sway
-of the position (the gait's side-to-side sway, which repeats once per stride, and the
-wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
+displacement over the last ``direction_window`` of path (0.8 m, the span of the track
+replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). The
+velocity's direction, from either filter, follows every sway of the position (a gait,
+the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
 swings with it drags the robot out of the comfort band; a body's direction does not
-swing so. A chord over a whole stride averages the gait's sway out; the 0.8 m chord
-used before (half a stride, the span of the track replay's centred chord in
-sim.person.TrackWalk) passed most of it, and at 1 m beside the person a sway of
-0.1 rad moved the desired pose 0.1 m along the walk and back once a stride, which the
-robot chased at its acceleration limit (docs/tuning.md has the figures). The turn
-rate reported is the low-passed rate of change of that direction.
-On a curve the chord points the way the path went half a window back (span / 2r
+swing so. The turn rate reported is the low-passed rate of change of that direction.
+On a curve the chord points the way the path went half a window back (window / 2r
 behind the tangent on a circle of radius r). Where the turn is steady (the direction
 turned the same way, at least at some rate, over the last STEADY_WINDOWS windows of
-path) the chord is turned on by that least rate over the time the last half span
+path) the chord is turned on by that least rate over the time the last half window
 took, and a steady turn is tracked without lag. A bend that the window passes (a
 change of course, shorter than a window) is not extrapolated: the low-passed rate
 lags the bend and outlives it, so a chord turned on by it overshot every bend of a
 real walk and swung the desired pose past the person's direction and back, and a
 robot that cannot move sideways was thrown out of the band. A heading that lags only
 rotates the desired pose about the person at rho_d, which costs alpha but not rho.
-Until a walk has covered CHORD_START of the window, and with ``direction_window`` 0,
-the filters' direction stays; from then on the chord spans all of the walk so far
-until it reaches the window (switching to a full window's chord at once stepped the
-direction by the difference between the filters' direction and a 1.4 m chord's). Standing, stopping and resuming are as above.
+Until a walk has covered the window, and with ``direction_window`` 0, the filters'
+direction stays. Standing, stopping and resuming are as above.
 
 The measurement noise the filters assume is ``meas_sigma`` at most: the estimator
 measures the source's own noise from the second differences of the raw positions (at
@@ -100,7 +93,7 @@ class EstimatorParams:
     speed_sigma: float = param(1.0, "white-noise acceleration along the walk in the turn model", "m/s^2",
                                0.01, 20.0)
     turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
-    direction_window: float = param(1.4, "while walking, the direction is that of the displacement over this "
+    direction_window: float = param(0.8, "while walking, the direction is that of the displacement over this "
                                     "last stretch of path (0 = the turn model's or the velocity's)", "m", 0.0, 5.0)
 
 
@@ -118,8 +111,6 @@ V0_SIGMA = 1.5
 #: direction windows of path: a bend shorter than a window turns the chord over less
 #: than two (see _update_path_direction)
 STEADY_WINDOWS = 2.0
-#: the walking direction is the chord from this fraction of direction_window walked on
-CHORD_START = 0.5
 
 
 #: the filters assume this many times the measured noise (standard deviations) ...
@@ -332,8 +323,10 @@ class PersonEstimator:
         ``direction_window`` of path, turned on by the part of its rate that held through
         the last STEADY_WINDOWS windows (a steady turn; a bend is not extrapolated), and
         the turn rate the low-passed rate of change of the chord (see the module
-        docstring). Until CHORD_START of the window has been walked, the filters'
-        direction stays; then the chord spans the walk so far, up to the window."""
+        docstring). The track replay (sim.person.TrackWalk) defines the direction as the
+        chord over +-0.4 m of path about the person; seen causally, the same 0.8 m span
+        ends at the person. Until that much has been walked, the velocity's direction
+        stays."""
         win = self.p.direction_window
         if win <= 0.0 or not self._moving:
             self._path.clear()
@@ -346,8 +339,7 @@ class PersonEstimator:
         while len(self._path) > 2 and s - self._path[1][0] >= win:
             self._path.popleft()
         s0, x0, y0 = self._path[0]
-        span = s - s0
-        if span < CHORD_START * win:
+        if s - s0 < win:
             return
         new = math.atan2(py - y0, px - x0)
         if self._path_dir is not None:
@@ -366,7 +358,7 @@ class PersonEstimator:
         steady = lo if lo > 0.0 else hi if hi < 0.0 else 0.0
         steady = min(max(steady, -MAX_TURN_RATE), MAX_TURN_RATE)
         speed = max(math.hypot(float(self.x[2]), float(self.x[3])), self._hold_below())
-        self.heading = wrap(new + steady * 0.5 * span / speed)
+        self.heading = wrap(new + steady * 0.5 * win / speed)
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

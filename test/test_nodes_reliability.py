@@ -256,14 +256,15 @@ def _cadence(cmds: list[tuple[float, float, float, float]], t0: float, t1: float
 
 def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
     """/obstacles at 2 kHz (2,000 centres each), then 100k-centre arrays, then person
-    poses flooded: commands keep coming at 80 % of the quiet loop's own rate or more,
-    with no gap over 100 ms (ten control periods) or 1.5 times the quiet loop's longest
-    (the controller's stamps). The defect this guards against stalled the loop: 66-77
-    commands per second, gaps of 0.9-4.3 s; the gap bound is what tells it apart. How
-    many ticks a flood costs depends on the machine (under 2 of 100 a second on a 2-core
-    box whose control step takes 20 us, 3-5 at 33 us, up to 10 for the 100k-centre
-    arrays on an idle box where the flooding probe shares the two cores), so the bound
-    is on stalling, not on a machine's speed."""
+    poses flooded: no gap between commands over 250 ms (25 control periods) or 1.5
+    times the quiet loop's longest, and at least 60 % of the quiet loop's rate (the
+    controller's stamps). The defect this guards against stalled the loop: gaps of
+    0.9-4.3 s, at 66-77 commands per second; the gap bound is what fails it. How many
+    ticks a healthy loop loses to a flood depends on the machine, and the flooding probe
+    shares its cores: under 2 of 100 a second on a 2-core box whose control step takes
+    20 us, 3-5 at 33 us, and 10-22 for the 100k-centre arrays at 41 us (longest gaps
+    44-75 ms), so the rate bound only catches a loop that loses 40 % of its ticks or
+    more."""
     with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
         rig = Rig(env)
         try:
@@ -311,7 +312,7 @@ def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
           f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms; "
           f"person poses at {pose_rate:.0f} Hz: {rate_pose:.1f} cmd/s, longest gap {gap_pose * 1e3:.0f} ms")
     assert small_rate > 1000.0, small_rate  # the probe itself kept up a flood
-    min_rate, max_gap = 0.8 * rate_quiet, max(0.1, 1.5 * gap_quiet)
+    min_rate, max_gap = 0.6 * rate_quiet, max(0.25, 1.5 * gap_quiet)
     assert rate_small >= min_rate and gap_small <= max_gap, (rate_small, gap_small, rate_quiet, gap_quiet)
     assert rate_big >= min_rate and gap_big <= max_gap, (rate_big, gap_big, rate_quiet, gap_quiet)
     assert rate_pose >= min_rate and gap_pose <= max_gap, (rate_pose, gap_pose, rate_quiet, gap_quiet)

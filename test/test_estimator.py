@@ -222,7 +222,6 @@ def test_path_direction_ignores_a_sway() -> None:
     assert path < 0.1 and path < 0.5 * filters, (path, filters)
 
 
-
 def _assumed_noise(noise: float, times: np.ndarray, seed: int = 3) -> float:
     """The noise (m) the filters assume after a walk that speeds up from 0.5 to 1.5 m/s
     over 4 s and walks on, seen at ``times`` with white position noise ``noise`` (m)."""

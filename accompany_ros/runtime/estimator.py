@@ -229,7 +229,7 @@ class PersonEstimator:
         self._path.clear()
         self._rates.clear()
         self._path_dir, self._path_rate = None, 0.0
-        self._raw.clear()
+        # the raw-position history is cleared by _start, which the next sample runs
         self._noise2, self._noise_n = self.p.meas_sigma**2, 0
         if initial_heading is not None:
             self.heading = initial_heading

@@ -42,6 +42,7 @@ MODULES = (
     "accompany_ros.core.avoidance.vsm",
     "accompany_ros.core.formation",
     "accompany_ros.core.giveway",
+    "accompany_ros.core.makeway",
     "accompany_ros.core.controller",
     "accompany_ros.sim.base",
     "accompany_ros.sim.person",

@@ -87,6 +87,10 @@ controller:
       speed: 1.0  # m/s, top speed of the step aside
       reverse_speed: 1.0  # m/s, top reverse speed while giving way (0 = never reverse)
       hold: 0.5  # s, keep giving way this long after the walker is no longer on a collision course
+      person: true  # make way for the accompanied person when their own walk would run into the robot (core/makeway.py)
+      person_horizon: 1.2  # s, how far ahead the person's walk and the robot's command are followed
+      person_margin: 0.05  # m, act when the person would come within intimate_radius + this
+      person_clear: 0.15  # m, distance beyond intimate_radius + this counts for nothing more
     safety:  # the safety limiter after the control law (runtime/safety.py); safety.* and limits.* are read-only at run time
       enabled: true  # apply the clearance rule (the velocity and acceleration limits always apply)
       person_min: 0.45  # m, hard minimum robot-person distance, centre to centre

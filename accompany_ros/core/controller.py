@@ -37,6 +37,7 @@ from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.giveway import GiveWay
 from accompany_ros.core.inner_loop import HOLD_SPEED, STAND_DECEL, InnerLoop
 from accompany_ros.core.limits import Limiter
+from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import ControllerConfig
@@ -96,6 +97,7 @@ class ControlOutput:
     side: str = "left"  # the side the robot walks on now
     yielding: bool = False  # giving way to a walker (core/giveway.py): may reverse, see reverse_limit
     reverse_limit: float | None = None  # the v_min the limiters apply to this command (None: limits.v_min)
+    making_way: bool = False  # out of the person's own way (core/makeway.py): see SafetyLimiter's making_way
 
     @property
     def formation(self) -> str:
@@ -117,6 +119,7 @@ class AccompanyController:
         self.bd = BDAvoider(cfg.bd)
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
         self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
+        self.make_way = MakeWay(cfg.give_way, cfg.limits, cfg.intimate_radius, cfg.robot_radius)
         # APF and VSM with a committed side: the side per obstacle is BD's rule (self.bd keeps it)
         self._committed = (cfg.avoidance == "apf" and cfg.apf.committed_side) or \
             (cfg.avoidance == "vsm" and cfg.vsm_avoid.committed_side)
@@ -140,6 +143,7 @@ class AccompanyController:
         self.limiter.prev = None
         self.bd.reset()
         self.give_way.reset()
+        self.make_way.reset()
         self.formation.reset(self.side)  # the robot is still where it was
 
     def step(
@@ -167,6 +171,7 @@ class AccompanyController:
                                        desired_velocity(person, side, cfg.rho_d))
         xd, xd_vel = target.pose, target.velocity
         give_way = self.give_way.step(t, robot, robot_vel, person, xd, movers, obstacles)
+        every_obstacle = obstacles
         obstacles = self.formation.relevant(obstacles, robot, person)
         dv, dw = self._avoidance(robot, condense_points(robot, obstacles, cfg.robot_radius), person)
         # in tandem the target is on the person's own trail, where they could walk: moved
@@ -208,6 +213,12 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
         reverse = None
+        # the person's own walk into the robot (core/makeway.py); a walker's give-way first
+        made = None if give_way is not None else self.make_way(dt, robot, robot_vel, person, v0 + dv, w0 + dw,
+                                                                 self.limiter.prev or robot_vel, xd, xd_vel,
+                                                                 every_obstacle)
+        if made is not None:
+            v0, w0, dv, dw = made[0], made[1], 0.0, 0.0
         if give_way is not None:  # a walker is on a collision course: their way first
             v0, w0, dv, dw = give_way[0], give_way[1], 0.0, 0.0
             reverse = -cfg.give_way.reverse_speed
@@ -216,7 +227,8 @@ class AccompanyController:
         if dv != 0.0 or dw != 0.0 or give_way is not None:
             self._t_avoided = t
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0 or give_way is not None,
-                             target.forced or give_way is not None, self.side, give_way is not None, reverse)
+                             target.forced or give_way is not None, self.side, give_way is not None, reverse,
+                             made is not None)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
         """The turn-about and crossing side rules (the blocked-side rule and tandem are

@@ -176,6 +176,14 @@ class GiveWayParams:
     reverse_speed: float = param(1.0, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
     hold: float = param(0.5, "keep giving way this long after the walker is no longer on a collision course", "s",
                         0.0, 10.0)
+    person: bool = param(True, "make way for the accompanied person when their own walk would run into the robot "
+                         "(core/makeway.py)")
+    person_horizon: float = param(1.2, "how far ahead the person's walk and the robot's command are followed", "s",
+                                  0.1, 5.0)
+    person_margin: float = param(0.05, "act when the person would come within intimate_radius + this", "m",
+                                 0.0, 2.0)
+    person_clear: float = param(0.15, "distance beyond intimate_radius + this counts for nothing more", "m",
+                                0.0, 2.0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,209 @@
+"""Making way for the accompanied person: a short look ahead at the follower's command.
+
+The follower tracks a place beside the person, and nothing in it moves the robot out of
+the person's own way. A person who turns into the robot's side, or walks off from a
+stand toward it, meets a robot that holds, slows down for a place that has swung behind
+it, or turns on the spot. The safety limiter only slows the robot's own motion toward
+the person; it never creates motion. A replayed person never swerves, and a real one
+should not have to.
+
+The check, every control step:
+
+* the person walks on for ``give_way.person_horizon`` seconds, read two ways from the
+  same state, at their turn rate and straight on (a turn-rate estimate can be wrong
+  either way);
+* the robot follows a command (v, w) from its measured velocity at the acceleration
+  limits. The follower's command is judged as the limiter will pass it: inside the
+  velocity box, never reversing;
+* it acts when both the follower's command and braking to a stop bring the two within
+  ``intimate_radius + give_way.person_margin``, centre to centre. Then it is the
+  person's walk that closes the distance. Where braking alone keeps it, the robot's own
+  approach is the safety limiter's to slow;
+* acting, it takes the command that keeps the most distance. The candidates are the
+  follower's command and a dynamic window about the measured velocity: the speeds and
+  turn rates the acceleration limits reach within WINDOW. Distance counts only up to
+  ``intimate_radius + give_way.person_clear``: beyond that every candidate is as good,
+  and the one that ends nearest where the follower's target (X_d) will be wins. Nearest
+  the follower's command instead, a robot ahead of the person on their path kept
+  walking ahead at their pace (the follower asked it to slow down, which the person's
+  walk does not allow) and never reached its side. A command that comes within
+  giveway.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
+  the last one toward the chosen candidate at the acceleration limits, so it stays
+  continuous with the command limiter off (docs/tuning.md has what jumps cost). While it acts, the trigger is RELEASE
+  farther out (hysteresis), and the safety limiter does not cap the command for the
+  person (it does for obstacles): stopping is what the check found worse. When the
+  follower's own command keeps the most distance, it is passed on the same way.
+
+The robot never reverses for it: the follower does not reverse beside a person, and a
+robot backing blind from a person who walks at it is no safer than one that turns away.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.giveway import OBSTACLE_MARGIN
+from accompany_ros.core.native import mypyc_attr
+from accompany_ros.core.params import GiveWayParams, LimitParams
+
+#: prediction step, s
+STEP = 0.05
+#: candidate changes of the forward speed and turn rate, as fractions of what the
+#: acceleration limits reach within WINDOW (s) from the measured velocity
+STEPS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+WINDOW = 0.25
+#: while acting, the check stays on until the follower's command keeps this much more, m
+RELEASE = 0.1
+#: weight of how far a candidate ends from the follower's target (m) against the
+#: distance it keeps from the person (m): small, it only breaks ties
+TARGET_WEIGHT = 0.01
+
+Path = list[tuple[float, float]]
+
+
+def person_paths(person: PersonState, horizon: float, step: float = STEP) -> list[Path]:
+    """The person's positions every ``step`` over ``horizon``: at their turn rate, and
+    straight on at their velocity."""
+    n = max(int(round(horizon / step)), 1)
+    speed = math.hypot(person.vx, person.vy)
+    heading = math.atan2(person.vy, person.vx) if speed > 0.0 else person.th
+    straight = [(person.x + person.vx * step * k, person.y + person.vy * step * k) for k in range(1, n + 1)]
+    if abs(person.w) < 1e-6:
+        return [straight]
+    r, s0, c0 = speed / person.w, math.sin(heading), math.cos(heading)
+    turning = []
+    for k in range(1, n + 1):
+        th = heading + person.w * step * k
+        turning.append((person.x + r * (math.sin(th) - s0), person.y - r * (math.cos(th) - c0)))
+    return [turning, straight]
+
+
+def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    u = 0.0 if dd <= 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / dd, 0.0), 1.0)
+    return math.hypot(px - ax - u * dx, py - ay - u * dy)
+
+
+def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
+                     dy: float) -> float:
+    """Smallest distance between segments AB and CD (0 where they cross)."""
+    def side(px: float, py: float, qx: float, qy: float, rx: float, ry: float) -> float:
+        return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+    d1, d2 = side(ax, ay, bx, by, cx, cy), side(ax, ay, bx, by, dx, dy)
+    d3, d4 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    return min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy),
+               _point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by))
+
+
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
+class MakeWay:
+    """Replace a follower command that the person's own walk would run into."""
+
+    def __init__(self, p: GiveWayParams, limits: LimitParams, intimate_radius: float, robot_radius: float) -> None:
+        self.p = p
+        self.limits = limits
+        self.trigger = intimate_radius + p.person_margin
+        self.clear = intimate_radius + p.person_clear
+        self.robot_radius = robot_radius
+        self.active = False
+
+    def reset(self) -> None:
+        self.active = False
+
+    def __call__(self, dt: float, robot: Pose, vel: tuple[float, float], person: PersonState, v: float, w: float,
+                 last: tuple[float, float], target: Pose, target_vel: tuple[float, float, float],
+                 obstacles: NDArray[np.float64]) -> tuple[float, float] | None:
+        """The command that makes way (the follower's own (v, w) where it does best),
+        or None when the person's walk does not call for it; ``vel`` is the measured
+        velocity, ``last`` the last command, ``target`` the follower's X_d, moving at
+        ``target_vel``."""
+        p, lim = self.p, self.limits
+        limit = self.trigger + (RELEASE if self.active else 0.0)
+        speed = math.hypot(person.vx, person.vy)
+        reach = (speed + max(lim.v_max, abs(vel[0]))) * p.person_horizon
+        if not p.person or math.hypot(person.x - robot.x, person.y - robot.y) > limit + reach:
+            self.active = False
+            return None
+        if self._braking_clear(robot, vel, person, limit):
+            self.active = False
+            return None
+        v = min(max(v, 0.0), lim.v_max)
+        w = min(max(w, -lim.w_max), lim.w_max)
+        paths = person_paths(person, p.person_horizon)
+        # braking first: beside a walking person it keeps the distance, and one look ahead
+        # a step is all the check costs there
+        if self._closest(robot, vel, 0.0, 0.0, paths, None)[0] >= limit or \
+                self._closest(robot, vel, v, w, paths, None)[0] >= limit:
+            self.active = False
+            return None
+        self.active = True
+        h = p.person_horizon
+        gx, gy = target.x + target_vel[0] * h, target.y + target_vel[1] * h
+        best: tuple[float, float] | None = None
+        best_score = -math.inf
+        dv, dw = lim.a_max * WINDOW, lim.dw_max * WINDOW
+        grid = [(min(max(vel[0] + sv * dv, 0.0), lim.v_max), min(max(vel[1] + sw * dw, -lim.w_max), lim.w_max))
+                for sv in STEPS for sw in STEPS]
+        for cv, cw in [(v, w)] + grid:
+            d, x, y = self._closest(robot, vel, cv, cw, paths, obstacles)
+            score = min(d, self.clear) - TARGET_WEIGHT * math.hypot(x - gx, y - gy)
+            if score > best_score:
+                best, best_score = (cv, cw), score
+        if best is None or best == (v, w):
+            return v, w  # the follower's own command makes way: the person must not stop it
+        # a step from the last command toward it at the acceleration limits: continuous,
+        # whether or not the command limiter runs
+        step_v, step_w = lim.a_max * dt, lim.dw_max * dt
+        return (last[0] + min(max(best[0] - last[0], -step_v), step_v),
+                last[1] + min(max(best[1] - last[1], -step_w), step_w))
+
+    def _braking_clear(self, robot: Pose, vel: tuple[float, float], person: PersonState, limit: float) -> bool:
+        """A cheap sufficient test that braking keeps ``limit`` (most steps end here):
+        the braking robot stays on the segment of its stopping distance along its heading,
+        within the sideways drift of its stopping turn, and the person within the sag of
+        their turn off their straight path; the distance between the two segments, less
+        both allowances, bounds the closest approach from below whatever the timing."""
+        lim, h = self.limits, self.p.person_horizon
+        v0, w0 = vel[0], abs(vel[1])
+        d_b = v0 * abs(v0) / (2.0 * lim.a_max)  # backward while reversing
+        drift = abs(d_b) * min(w0 * w0 / (2.0 * lim.dw_max), math.pi)
+        speed = math.hypot(person.vx, person.vy)
+        sag = 0.5 * speed * min(abs(person.w), lim.w_max) * h * h
+        c, s = math.cos(robot.th), math.sin(robot.th)
+        gap = segment_distance(robot.x, robot.y, robot.x + d_b * c, robot.y + d_b * s,
+                               person.x, person.y, person.x + person.vx * h, person.y + person.vy * h)
+        return gap - drift - sag >= limit
+
+    def _closest(self, robot: Pose, vel: tuple[float, float], v_cmd: float, w_cmd: float, paths: list[Path],
+                 obstacles: NDArray[np.float64] | None) -> tuple[float, float, float]:
+        """The robot's closest approach to the person's paths under the command (m),
+        -inf where it comes within OBSTACLE_MARGIN of an obstacle disc, and where it
+        ends (x, y)."""
+        lim = self.limits
+        x, y, th = robot.x, robot.y, robot.th
+        v0, w0 = vel
+        n = len(paths[0])
+        obs = [] if obstacles is None else [(float(o[0]), float(o[1]), float(o[2])) for o in obstacles]
+        best = math.inf
+        for k in range(n):
+            t = STEP * (k + 1)
+            dv, dw = v_cmd - v0, w_cmd - w0
+            vk = v0 + math.copysign(min(abs(dv), lim.a_max * t), dv)
+            wk = w0 + math.copysign(min(abs(dw), lim.dw_max * t), dw)
+            th += wk * STEP
+            x += vk * math.cos(th) * STEP
+            y += vk * math.sin(th) * STEP
+            for path in paths:
+                px, py = path[k]
+                best = min(best, math.hypot(x - px, y - py))
+            for ox, oy, r in obs:
+                if math.hypot(x - ox, y - oy) - r - self.robot_radius < OBSTACLE_MARGIN:
+                    return -math.inf, x, y
+        return best, x, y

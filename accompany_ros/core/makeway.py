@@ -126,19 +126,13 @@ class MakeWay:
         ``target_vel``."""
         p, lim = self.p, self.limits
         limit = self.trigger + (RELEASE if self.active else 0.0)
-        speed = math.hypot(person.vx, person.vy)
-        reach = (speed + max(lim.v_max, abs(vel[0]))) * p.person_horizon
-        if not p.person or math.hypot(person.x - robot.x, person.y - robot.y) > limit + reach:
-            self.active = False
-            return None
-        if self._braking_clear(robot, vel, person, limit):
+        if not p.person or self._braking_clear(robot, vel, person, limit):
             self.active = False
             return None
         v = min(max(v, 0.0), lim.v_max)
         w = min(max(w, -lim.w_max), lim.w_max)
         paths = person_paths(person, p.person_horizon)
-        # braking first: beside a walking person it keeps the distance, and one look ahead
-        # a step is all the check costs there
+        # braking first: where it keeps the distance the follower's command is not looked at
         if self._closest(robot, vel, 0.0, 0.0, paths, None)[0] >= limit or \
                 self._closest(robot, vel, v, w, paths, None)[0] >= limit:
             self.active = False

@@ -29,10 +29,11 @@ The check, every control step:
   walk does not allow) and never reached its side. A command that comes within
   giveway.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
   the last one toward the chosen candidate at the acceleration limits, so it stays
-  continuous with the command limiter off (docs/tuning.md has what jumps cost). While it acts, the trigger is RELEASE
-  farther out (hysteresis), and the safety limiter does not cap the command for the
-  person (it does for obstacles): stopping is what the check found worse. When the
-  follower's own command keeps the most distance, it is passed on the same way.
+  continuous with the command limiter off (docs/tuning.md has what jumps cost). While
+  it acts, the trigger is RELEASE farther out (hysteresis), and the safety limiter does
+  not cap the command for the person (it does for obstacles): stopping is what the
+  check found worse. When the follower's own command keeps the most distance, it is
+  passed on the same way.
 
 The robot never reverses for it: the follower does not reverse beside a person, and a
 robot backing blind from a person who walks at it is no safer than one that turns away.
@@ -40,12 +41,13 @@ robot backing blind from a person who walks at it is no safer than one that turn
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.accompany import PersonState, Pose, walk_samples
 from accompany_ros.core.giveway import OBSTACLE_MARGIN
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayParams, LimitParams
@@ -66,19 +68,16 @@ Path = list[tuple[float, float]]
 
 
 def person_paths(person: PersonState, horizon: float, step: float = STEP) -> list[Path]:
-    """The person's positions every ``step`` over ``horizon``: at their turn rate, and
-    straight on at their velocity."""
+    """The person's positions every ``step`` over ``horizon``: at their turn rate from
+    the direction of their velocity (accompany.walk_samples), and straight on at their
+    velocity."""
     n = max(int(round(horizon / step)), 1)
-    speed = math.hypot(person.vx, person.vy)
-    heading = math.atan2(person.vy, person.vx) if speed > 0.0 else person.th
     straight = [(person.x + person.vx * step * k, person.y + person.vy * step * k) for k in range(1, n + 1)]
     if abs(person.w) < 1e-6:
         return [straight]
-    r, s0, c0 = speed / person.w, math.sin(heading), math.cos(heading)
-    turning = []
-    for k in range(1, n + 1):
-        th = heading + person.w * step * k
-        turning.append((person.x + r * (math.sin(th) - s0), person.y - r * (math.cos(th) - c0)))
+    if person.vx != 0.0 or person.vy != 0.0:
+        person = dataclasses.replace(person, th=math.atan2(person.vy, person.vx))
+    turning = [(x, y) for x, y, _ in walk_samples(person, step * n, step)[1:n + 1]]
     return [turning, straight]
 
 
@@ -133,8 +132,8 @@ class MakeWay:
         w = min(max(w, -lim.w_max), lim.w_max)
         paths = person_paths(person, p.person_horizon)
         # braking first: where it keeps the distance the follower's command is not looked at
-        if self._closest(robot, vel, 0.0, 0.0, paths, None)[0] >= limit or \
-                self._closest(robot, vel, v, w, paths, None)[0] >= limit:
+        if self._closest(robot, vel, 0.0, 0.0, paths, [])[0] >= limit or \
+                self._closest(robot, vel, v, w, paths, [])[0] >= limit:
             self.active = False
             return None
         self.active = True
@@ -145,8 +144,9 @@ class MakeWay:
         dv, dw = lim.a_max * WINDOW, lim.dw_max * WINDOW
         grid = [(min(max(vel[0] + sv * dv, 0.0), lim.v_max), min(max(vel[1] + sw * dw, -lim.w_max), lim.w_max))
                 for sv in STEPS for sw in STEPS]
+        discs = [(float(o[0]), float(o[1]), float(o[2])) for o in obstacles]
         for cv, cw in [(v, w)] + grid:
-            d, x, y = self._closest(robot, vel, cv, cw, paths, obstacles)
+            d, x, y = self._closest(robot, vel, cv, cw, paths, discs)
             score = min(d, self.clear) - TARGET_WEIGHT * math.hypot(x - gx, y - gy)
             if score > best_score:
                 best, best_score = (cv, cw), score
@@ -176,19 +176,17 @@ class MakeWay:
         return gap - drift - sag >= limit
 
     def _closest(self, robot: Pose, vel: tuple[float, float], v_cmd: float, w_cmd: float, paths: list[Path],
-                 obstacles: NDArray[np.float64] | None) -> tuple[float, float, float]:
+                 obstacles: list[tuple[float, float, float]]) -> tuple[float, float, float]:
         """The robot's closest approach to the person's paths under the command (m),
-        -inf where it comes within OBSTACLE_MARGIN of an obstacle disc, and where it
-        ends (x, y)."""
+        -inf where it comes within OBSTACLE_MARGIN of an obstacle disc (x, y, r), and
+        where it ends (x, y)."""
         lim = self.limits
         x, y, th = robot.x, robot.y, robot.th
         v0, w0 = vel
-        n = len(paths[0])
-        obs = [] if obstacles is None else [(float(o[0]), float(o[1]), float(o[2])) for o in obstacles]
+        dv, dw = v_cmd - v0, w_cmd - w0
         best = math.inf
-        for k in range(n):
+        for k in range(len(paths[0])):
             t = STEP * (k + 1)
-            dv, dw = v_cmd - v0, w_cmd - w0
             vk = v0 + math.copysign(min(abs(dv), lim.a_max * t), dv)
             wk = w0 + math.copysign(min(abs(dw), lim.dw_max * t), dw)
             th += wk * STEP
@@ -197,7 +195,7 @@ class MakeWay:
             for path in paths:
                 px, py = path[k]
                 best = min(best, math.hypot(x - px, y - py))
-            for ox, oy, r in obs:
+            for ox, oy, r in obstacles:
                 if math.hypot(x - ox, y - oy) - r - self.robot_radius < OBSTACLE_MARGIN:
                     return -math.inf, x, y
         return best, x, y

@@ -222,6 +222,71 @@ def test_path_direction_ignores_a_sway() -> None:
     assert path < 0.1 and path < 0.5 * filters, (path, filters)
 
 
+def _sway_rate_rms(params: EstimatorParams, stride: float, speed: float) -> float:
+    """RMS of the reported turn rate (rad/s) on a straight walk at ``speed`` whose path
+    sways 3 cm sideways once a ``stride`` (m), 2 mm noise."""
+    rng = np.random.default_rng(3)
+    est = PersonEstimator(params)
+    rates = []
+    for t in np.arange(0.0, 20.0, 0.01):
+        s = speed * t
+        y = 0.03 * math.sin(2.0 * math.pi * s / stride)
+        est.update(float(t), s + rng.normal(0, 0.002), y + rng.normal(0, 0.002))
+        if t > 4.0:
+            rates.append(est.state().w)
+    return float(np.sqrt(np.mean(np.square(rates))))
+
+
+def test_the_gaits_sway_is_notched_out_of_the_turn_rate_but_no_turn_is() -> None:
+    """The sway of a gait repeats once a stride (``sway_stride``, 1.4 m): on a straight
+    walk at 0.8 and 1.2 m/s the reported turn rate's RMS is under a fifth of the plain
+    chord's (sway_stride 0), and under two thirds of it at strides of 1.0 and 2.0 m (a
+    wide notch: strides differ between people and paces). No turn is lost: on a 3 m
+    circle at 1 m/s the turn rate is 1/3 rad/s within 1 %, and over a 0.6 rad bend the
+    reported rate integrates to the same turn as the chord's, within 0.02 rad. (The
+    rate drives the inner loop's feed-forward, which carried the sway 0.25 s late into
+    a weave of the robot, docs/tuning.md.)"""
+    plain, notched = EstimatorParams(sway_stride=0.0), EstimatorParams()
+    for speed in (0.8, 1.2):
+        assert _sway_rate_rms(notched, 1.4, speed) < 0.2 * _sway_rate_rms(plain, 1.4, speed)
+        for stride in (1.0, 2.0):
+            assert _sway_rate_rms(notched, stride, speed) < 0.67 * _sway_rate_rms(plain, stride, speed)
+
+    def circle_rate(params: EstimatorParams) -> float:
+        rng = np.random.default_rng(3)
+        est = PersonEstimator(params)
+        rates = []
+        for t in np.arange(0.0, 30.0, 0.01):
+            a = t / 3.0
+            est.update(float(t), 3.0 * math.sin(a) + rng.normal(0, 0.002), 3.0 * (1.0 - math.cos(a)) + rng.normal(0, 0.002))
+            if t > 10.0:
+                rates.append(est.state().w)
+        return float(np.mean(rates))
+
+    assert circle_rate(notched) == pytest.approx(1.0 / 3.0, rel=0.01)
+
+    def bend_turned(params: EstimatorParams) -> float:
+        turn, r = 0.6, 0.5
+        arc = turn * r
+        rng = np.random.default_rng(0)
+        est = PersonEstimator(params)
+        turned = 0.0
+        for t in np.arange(0.0, 8.0, 0.01):
+            s = t - 3.0
+            if s < 0.0:
+                x, y = s, 0.0
+            elif s < arc:
+                x, y = r * math.sin(s / r), r * (1.0 - math.cos(s / r))
+            else:
+                x = r * math.sin(turn) + (s - arc) * math.cos(turn)
+                y = r * (1.0 - math.cos(turn)) + (s - arc) * math.sin(turn)
+            est.update(float(t), x + rng.normal(0, 0.002), y + rng.normal(0, 0.002))
+            turned += est.state().w * 0.01
+        return turned
+
+    assert abs(bend_turned(notched) - bend_turned(plain)) < 0.02
+
+
 def _assumed_noise(noise: float, times: np.ndarray, seed: int = 3) -> float:
     """The noise (m) the filters assume after a walk that speeds up from 0.5 to 1.5 m/s
     over 4 s and walks on, seen at ``times`` with white position noise ``noise`` (m)."""

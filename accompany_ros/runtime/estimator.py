@@ -27,7 +27,10 @@ replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). T
 velocity's direction, from either filter, follows every sway of the position (a gait,
 the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
 swings with it drags the robot out of the comfort band; a body's direction does not
-swing so. The turn rate reported is the low-passed rate of change of that direction.
+swing so. The turn rate reported is the low-passed rate of change of that direction with
+the gait's sway notched out (SwayNotch, at ``sway_stride`` of path): the chord passes
+part of the sway, and its rate, fed forward by the inner loop, drove the robot into a
+weave a quarter of a second late. Only the rate is notched; the direction is the chord's.
 On a curve the chord points the way the path went half a window back (window / 2r
 behind the tangent on a circle of radius r). Where the turn is steady (the direction
 turned the same way, at least at some rate, over the last STEADY_WINDOWS windows of
@@ -95,6 +98,8 @@ class EstimatorParams:
     turn_sigma: float = param(1.0, "white-noise turn acceleration in the turn model", "rad/s^2", 0.01, 50.0)
     direction_window: float = param(0.8, "while walking, the direction is that of the displacement over this "
                                     "last stretch of path (0 = the turn model's or the velocity's)", "m", 0.0, 5.0)
+    sway_stride: float = param(1.4, "the gait's stride, whose sway is notched out of the reported turn rate "
+                               "(0 = no notch)", "m", 0.0, 5.0)
 
 
 #: on stopping, the direction of this last stretch walked is held (m): long against the
@@ -107,6 +112,8 @@ RESUME_FACTOR = 1.5
 MAX_TURN_RATE = math.pi
 #: initial velocity standard deviation of a new track (m/s): unknown, walking pace
 V0_SIGMA = 1.5
+#: quality factor of the sway notch: wide, since strides differ between people and paces
+SWAY_Q = 1.0
 #: a turn counts as steady where the walking direction turned the same way over this many
 #: direction windows of path: a bend shorter than a window turns the chord over less
 #: than two (see _update_path_direction)
@@ -179,6 +186,37 @@ class TurnTracker:
         return float(self.x[4])
 
 
+class SwayNotch:
+    """Second-order notch at the gait's stride, in path length (a sway that repeats once a
+    stride is the same wavelength at any pace), applied to the unwrapped walking
+    direction; only the turn rate is taken from its output. ``stride`` 0 passes the
+    direction through."""
+
+    def __init__(self, stride: float) -> None:
+        self.w0 = 2.0 * math.pi / stride if stride > 0.0 else 0.0
+        self.b = self.w0 / SWAY_Q
+        self.out = 0.0
+        self._u = self._z1 = self._z2 = 0.0
+
+    def start(self, direction: float) -> None:
+        """At rest on ``direction``: the band-pass state empty, the low-pass on the input."""
+        self._u = self.out = direction
+        self._z1 = direction / (self.w0 * self.w0) if self.w0 else 0.0
+        self._z2 = 0.0
+
+    def update(self, turned: float, ds: float) -> float:
+        """The direction turned by ``turned`` (rad) over ``ds`` of path (m); returns the
+        notched direction (unwrapped, rad)."""
+        self._u += turned
+        if self.w0:
+            # state-variable filter z1'' + b z1' + w0^2 z1 = u, stepped semi-implicitly in
+            # path length; the notch is the input less the band-pass output b z1'
+            self._z2 += (self._u - self.w0 * self.w0 * self._z1 - self.b * self._z2) * ds
+            self._z1 += self._z2 * ds
+        self.out = self._u - self.b * self._z2
+        return self.out
+
+
 class PersonEstimator:
     """Feed :meth:`update` with positions; read :meth:`state` at any later time."""
 
@@ -197,6 +235,8 @@ class PersonEstimator:
         self.turn: TurnTracker | None = None
         self._path_dir: float | None = None
         self._path_rate = 0.0  # low-passed rate of change of _path_dir, rad/s
+        self._sway = SwayNotch(self.p.sway_stride)
+        self._unswayed_rate = 0.0  # low-passed rate of change of the notched direction: the turn rate
         # (path length, x, y) of the filtered positions while walking, for direction_window
         self._path: collections.deque[tuple[float, float, float]] = collections.deque()
         self._raw: collections.deque[tuple[float, float, float]] = collections.deque(maxlen=2)
@@ -226,9 +266,7 @@ class PersonEstimator:
         self.turn = None
         self._moving = False
         self._trail.clear()
-        self._path.clear()
-        self._rates.clear()
-        self._path_dir, self._path_rate = None, 0.0
+        self._clear_path()
         # the raw-position history is cleared by _start, which the next sample runs
         self._noise2, self._noise_n = self.p.meas_sigma**2, 0
         if initial_heading is not None:
@@ -329,9 +367,7 @@ class PersonEstimator:
         stays."""
         win = self.p.direction_window
         if win <= 0.0 or not self._moving:
-            self._path.clear()
-            self._rates.clear()
-            self._path_dir, self._path_rate = None, 0.0
+            self._clear_path()
             return
         px, py = float(self.x[0]), float(self.x[1])
         s = self._path[-1][0] + math.hypot(px - self._path[-1][1], py - self._path[-1][2]) if self._path else 0.0
@@ -343,10 +379,16 @@ class PersonEstimator:
             return
         new = math.atan2(py - y0, px - x0)
         if self._path_dir is not None:
+            turned = wrap(new - self._path_dir)
+            before = self._sway.out
+            unswayed = self._sway.update(turned, s - self._path[-2][0]) - before
             a = self._blend(dt, keep=False)
-            self._path_rate += a * (wrap(new - self._path_dir) / dt - self._path_rate)
+            self._path_rate += a * (turned / dt - self._path_rate)
+            self._unswayed_rate += a * (unswayed / dt - self._unswayed_rate)
+        else:
+            self._sway.start(new)
         self._path_dir = new
-        self.turn_rate = self._path_rate
+        self.turn_rate = self._unswayed_rate
         # the least rate of one sign over the last STEADY_WINDOWS windows (0 if the sign
         # changed) turns the chord on by the half window's time: the chord turns for
         # a window plus the arc at a bend, and for as long as the turn lasts on a curve
@@ -359,6 +401,11 @@ class PersonEstimator:
         steady = min(max(steady, -MAX_TURN_RATE), MAX_TURN_RATE)
         speed = max(math.hypot(float(self.x[2]), float(self.x[3])), self._hold_below())
         self.heading = wrap(new + steady * 0.5 * win / speed)
+
+    def _clear_path(self) -> None:
+        self._path.clear()
+        self._rates.clear()
+        self._path_dir, self._path_rate, self._unswayed_rate = None, 0.0, 0.0
 
     def _update_turn(self, t: float, x: float, y: float) -> None:
         """Run the turn model while walking (see the module docstring)."""

@@ -269,3 +269,31 @@ def test_catching_up_with_a_person_who_stops_brakes_in_time(side: str, walk: flo
     log = run(sc, default_config())
     assert float(np.max(log.robot[:, 0] - log.person[-1, 0])) < HOLD_ALONG
     assert log.metrics().t_uc == 0.0
+
+
+def test_a_turn_beyond_w_max_keeps_its_arc_in_the_bands_outer_half_and_its_speed_elsewhere() -> None:
+    """Where the follower asks for more turn than ``w_max`` (here the person turns away
+    at 1.5 rad/s and the robot's heading is off outward), the robot drives the arc it
+    asked for, slower, while it is between rho_d and the band's outer edge: at full speed
+    on the turn cut to w_max it swung wide and out of the comfort band after a bend
+    toward its side. Closer in than rho_d the speed stays, since there it carries the
+    robot out of the person's way (slowed, a person who turned into the robot came
+    within 0.31 m on the AmfiTrack walks), and out of the band too, where it brings the
+    robot back."""
+    from accompany_ros.core.accompany import desired_velocity
+    from accompany_ros.core.controller import AccompanyController
+    from accompany_ros.core.metrics import COMFORT_BAND
+
+    cfg = dataclasses.replace(default_config(), method="pid", avoidance="none")
+    w_max = cfg.limits.w_max
+    person = PersonState(0.0, 0.0, 0.0, 1.2, 0.0, -1.5)
+    for rho, heading in ((1.1, 1.0), (0.9, 1.0), (1.3, 0.6)):
+        robot = Pose(0.0, rho, heading)
+        out = AccompanyController(cfg, accel_limit=False).step(0.0, robot, (1.2, 0.0), person)
+        asked = InnerLoop(cfg.inner).step(0.01, robot, desired_pose(person, "left", cfg.rho_d),
+                                          desired_velocity(person, "left", cfg.rho_d), False)
+        assert asked.w < -w_max and out.w == -w_max
+        if cfg.rho_d < rho < COMFORT_BAND[1]:
+            assert out.v / w_max == pytest.approx(asked.v / abs(asked.w), rel=1e-9)
+        else:
+            assert out.v == pytest.approx(asked.v, abs=0.02)

@@ -210,6 +210,14 @@ class AccompanyController:
             raise ValueError(f"unknown method {cfg.method!r}")
         if not standing:  # every method gets the base's braking limit (see closing_cap)
             v0 = min(v0, closing_cap(robot, ref_vel, to_body(ref.x - robot.x, ref.y - robot.y, robot.th)[0]))
+            # a turn beyond w_max keeps its arc (slower) in the band's outer half: at full
+            # speed on the turn cut to w_max the robot swung wide, out of the band, after
+            # a bend toward its side. Closer in, speed carries it out of the person's way
+            # (slowed, a person turning into it came within 0.31 m); out of the band,
+            # back into it (slowed, the paper-literal avoidance returned later)
+            rho = math.hypot(robot.x - person.x, robot.y - person.y)
+            if abs(w0) > cfg.limits.w_max and v0 > 0.0 and cfg.rho_d < rho < COMFORT_BAND[1]:
+                v0 *= cfg.limits.w_max / abs(w0)
         if first:
             self.limiter.reset(*robot_vel)
         reverse = None

@@ -169,6 +169,17 @@ def test_path_direction_tracks_a_circle_without_lag() -> None:
     assert abs(e[:, 1].mean()) < 0.02
 
 
+def _bend(s: float, turn: float, r: float) -> tuple[float, float]:
+    """The point ``s`` (m) along a straight walk that bends by ``turn`` (rad) on an arc
+    of radius ``r`` (m) starting at s = 0."""
+    arc = turn * r
+    if s < 0.0:
+        return s, 0.0
+    if s < arc:
+        return r * math.sin(s / r), r * (1.0 - math.cos(s / r))
+    return (r * math.sin(turn) + (s - arc) * math.cos(turn), r * (1.0 - math.cos(turn)) + (s - arc) * math.sin(turn))
+
+
 def test_path_direction_does_not_overshoot_a_bend() -> None:
     """A walk at 1 m/s that bends by 0.6 rad on a 0.3 m arc (a pedestrian's change of
     course), 2 mm noise, 10 seeds: the direction moves from the old course to the new
@@ -186,13 +197,7 @@ def test_path_direction_does_not_overshoot_a_bend() -> None:
         est = PersonEstimator()
         for t in _irregular_times(8.0, 100.0, seed):
             s = v * t - 3.0  # arc length from the start of the bend
-            if s < 0.0:
-                x, y = s, 0.0
-            elif s < arc:
-                x, y = r * math.sin(s / r), r * (1.0 - math.cos(s / r))
-            else:
-                x = r * math.sin(turn) + (s - arc) * math.cos(turn)
-                y = r * (1.0 - math.cos(turn)) + (s - arc) * math.sin(turn)
+            x, y = _bend(s, turn, r)
             est.update(float(t), x + rng.normal(0, 0.002), y + rng.normal(0, 0.002))
             th = est.state().th
             worst = max(worst, wrap(th - turn))
@@ -266,20 +271,11 @@ def test_the_gaits_sway_is_notched_out_of_the_turn_rate_but_no_turn_is() -> None
     assert circle_rate(notched) == pytest.approx(1.0 / 3.0, rel=0.01)
 
     def bend_turned(params: EstimatorParams) -> float:
-        turn, r = 0.6, 0.5
-        arc = turn * r
         rng = np.random.default_rng(0)
         est = PersonEstimator(params)
         turned = 0.0
         for t in np.arange(0.0, 8.0, 0.01):
-            s = t - 3.0
-            if s < 0.0:
-                x, y = s, 0.0
-            elif s < arc:
-                x, y = r * math.sin(s / r), r * (1.0 - math.cos(s / r))
-            else:
-                x = r * math.sin(turn) + (s - arc) * math.cos(turn)
-                y = r * (1.0 - math.cos(turn)) + (s - arc) * math.sin(turn)
+            x, y = _bend(t - 3.0, 0.6, 0.5)
             est.update(float(t), x + rng.normal(0, 0.002), y + rng.normal(0, 0.002))
             turned += est.state().w * 0.01
         return turned

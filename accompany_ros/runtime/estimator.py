@@ -195,26 +195,25 @@ class SwayNotch:
     def __init__(self, stride: float) -> None:
         self.w0 = 2.0 * math.pi / stride if stride > 0.0 else 0.0
         self.b = self.w0 / SWAY_Q
-        self.out = 0.0
         self._u = self._z1 = self._z2 = 0.0
 
     def start(self, direction: float) -> None:
         """At rest on ``direction``: the band-pass state empty, the low-pass on the input."""
-        self._u = self.out = direction
+        self._u = direction
         self._z1 = direction / (self.w0 * self.w0) if self.w0 else 0.0
         self._z2 = 0.0
 
     def update(self, turned: float, ds: float) -> float:
-        """The direction turned by ``turned`` (rad) over ``ds`` of path (m); returns the
-        notched direction (unwrapped, rad)."""
+        """The direction turned by ``turned`` (rad) over ``ds`` of path (m); returns how
+        far the notched direction turned (rad)."""
+        before = self._u - self.b * self._z2
         self._u += turned
         if self.w0:
             # state-variable filter z1'' + b z1' + w0^2 z1 = u, stepped semi-implicitly in
             # path length; the notch is the input less the band-pass output b z1'
             self._z2 += (self._u - self.w0 * self.w0 * self._z1 - self.b * self._z2) * ds
             self._z1 += self._z2 * ds
-        self.out = self._u - self.b * self._z2
-        return self.out
+        return self._u - self.b * self._z2 - before
 
 
 class PersonEstimator:
@@ -380,8 +379,7 @@ class PersonEstimator:
         new = math.atan2(py - y0, px - x0)
         if self._path_dir is not None:
             turned = wrap(new - self._path_dir)
-            before = self._sway.out
-            unswayed = self._sway.update(turned, s - self._path[-2][0]) - before
+            unswayed = self._sway.update(turned, s - self._path[-2][0])
             a = self._blend(dt, keep=False)
             self._path_rate += a * (turned / dt - self._path_rate)
             self._unswayed_rate += a * (unswayed / dt - self._unswayed_rate)

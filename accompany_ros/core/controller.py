@@ -5,11 +5,12 @@
     avoidance   bd (eq 14-16) | bd2 | apf | vsm | none   -> u = u_0 + sum u_ob
     limiter     velocity box, optional acceleration limit -> published command
 
-Two rules beyond the paper: every method closes on the point it tracks (admittance's
-reference, PID's and VSM's X_d) no faster than the base can brake to that point's speed
-(:func:`closing_cap`: the same help for each); and the admittance filter's reference, a
-state the baselines do not have, is held within reach of the comfort band
-(:meth:`~accompany_ros.core.admittance.AdmittanceFilter.confine`).
+Rules beyond the paper, the same help for every method: each closes on the point it
+tracks (admittance's reference, PID's and VSM's X_d) no faster than the base can brake to
+that point's speed (:func:`closing_cap`); a turn beyond w_max keeps its arc in the band's
+outer half; and each makes way for the person's own walk (core/makeway.py). And the
+admittance filter's reference, a state the baselines do not have, is held within reach of
+the comfort band (:meth:`~accompany_ros.core.admittance.AdmittanceFilter.confine`).
 
 Time enters as numbers (``t`` in seconds); the controller never reads a clock, so the
 same object runs in the in-process scenario runner, on bag replay and in the ROS node.
@@ -184,6 +185,7 @@ class AccompanyController:
         # the person stands: judged on their own speed, not the target's (the slot on the
         # inside of a turn walked at 1 m/s nearly stands still)
         standing = math.hypot(person.vx, person.vy) < HOLD_SPEED
+        rho = math.hypot(robot.x - person.x, robot.y - person.y)
         if cfg.method == "admittance":
             if first or not self.admittance.initialised:
                 v, w = robot_vel
@@ -193,7 +195,7 @@ class AccompanyController:
                 # the reference never leads farther out than the robot already is, nor
                 # beyond the outer half of the band (see AdmittanceFilter.confine);
                 # not while an obstacle shapes the motion or the target
-                r_max = max(0.5 * (cfg.rho_d + COMFORT_BAND[1]), math.hypot(robot.x - person.x, robot.y - person.y))
+                r_max = max(0.5 * (cfg.rho_d + COMFORT_BAND[1]), rho)
                 self.admittance.confine(xd, xd_vel, (person.x, person.y, person.vx, person.vy), r_max)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
@@ -215,7 +217,6 @@ class AccompanyController:
             # a bend toward its side. Closer in, speed carries it out of the person's way
             # (slowed, a person turning into it came within 0.31 m); out of the band,
             # back into it (slowed, the paper-literal avoidance returned later)
-            rho = math.hypot(robot.x - person.x, robot.y - person.y)
             if abs(w0) > cfg.limits.w_max and v0 > 0.0 and cfg.rho_d < rho < COMFORT_BAND[1]:
                 v0 *= cfg.limits.w_max / abs(w0)
         if first:

@@ -88,7 +88,8 @@ class SimNode(Node):
         self.lockstep_timeout = float(declare(self, "lockstep_timeout", 1.0, "wall time to wait for a command [s]"))
         self.wait_for_controller = float(declare(self, "wait_for_controller", 15.0,
                                                  "wall time to wait for the controller at start [s]"))
-        self.wait_subscribers = int(declare(self, "wait_subscribers", 1, "/clock subscribers to wait for at start"))
+        self.wait_subscribers = int(declare(self, "wait_subscribers", 1,
+                                            "listeners (on /clock and on odometry) to wait for at start"))
         self.exit_at_end = bool(declare(self, "exit_at_end", False, "exit when the scenario ends"))
         self.person_waits = bool(declare(self, "person_waits", True,
                                          "in real time, the person starts walking with the first command"))
@@ -237,12 +238,16 @@ class SimNode(Node):
         return self.cmd_count > count_before
 
     def wait_ready(self, executor: SingleThreadedExecutor) -> None:
-        """Wait until the controller (and the other /clock listeners) are on the graph."""
+        """Wait until the controller and the other listeners are on the graph. A listener
+        counts once it subscribes to odometry as well as to /clock: a node on sim time
+        subscribes to /clock as it is made, before its own topics (a recorder that joined
+        on /clock alone missed the first seconds of a run on a loaded machine)."""
         if not self.lockstep:
             return
         end = time.monotonic() + self.wait_for_controller
         while time.monotonic() < end:
             if (self.count_publishers(self.cmd_topic) >= 1
+                    and self.count_subscribers(self.odom_pub.topic_name) >= self.wait_subscribers
                     and (not self.publish_clock or self.count_subscribers("/clock") >= self.wait_subscribers)):
                 settle = time.monotonic() + SETTLE
                 while time.monotonic() < settle:

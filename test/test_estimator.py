@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from accompany_ros.core.geometry import wrap
-from accompany_ros.runtime.estimator import MEAS_FLOOR, NOISE_MARGIN, EstimatorParams, PersonEstimator
+from accompany_ros.runtime.estimator import MEAS_FLOOR, NOISE_MARGIN, EstimatorParams, PersonEstimator, SwayNotch
 
 
 def _irregular_times(duration: float, rate: float, seed: int = 0) -> np.ndarray:
@@ -281,6 +281,21 @@ def test_the_gaits_sway_is_notched_out_of_the_turn_rate_but_no_turn_is() -> None
         return turned
 
     assert abs(bend_turned(notched) - bend_turned(plain)) < 0.02
+
+
+def test_the_sway_notch_is_stable_at_any_stride_and_any_gap_between_samples() -> None:
+    """A 0.6 rad turn of the walking direction, seen within one sample of 1.5 cm of path
+    or of 1 m (after a dropout), then a straight walk sampled every 1.5 cm: at strides
+    from 5 cm to 5 m the notched direction ends 0.6 rad turned and never passes 0.7 rad.
+    (Stepped once per sample, the filter diverged below a 0.1 m stride, and after a 1 m
+    gap at the shipped 1.4 m it swung through 7 rad.)"""
+    for stride in (0.05, 0.3, 1.4, 5.0):
+        for gap in (0.015, 1.0):
+            notch = SwayNotch(stride)
+            notch.start(0.0)
+            turned = [notch.update(0.6, gap)] + [notch.update(0.0, 0.015) for _ in range(2000)]
+            path = np.cumsum(turned)
+            assert path[-1] == pytest.approx(0.6, abs=1e-6) and np.abs(path).max() < 0.7, (stride, gap)
 
 
 def _assumed_noise(noise: float, times: np.ndarray, seed: int = 3) -> float:

@@ -114,6 +114,8 @@ MAX_TURN_RATE = math.pi
 V0_SIGMA = 1.5
 #: quality factor of the sway notch: wide, since strides differ between people and paces
 SWAY_Q = 1.0
+#: largest step of the sway notch, as w0 times path length (rad): stable and accurate
+SWAY_MAX_STEP = 0.5
 #: a turn counts as steady where the walking direction turned the same way over this many
 #: direction windows of path: a bend shorter than a window turns the chord over less
 #: than two (see _update_path_direction)
@@ -207,12 +209,19 @@ class SwayNotch:
         """The direction turned by ``turned`` (rad) over ``ds`` of path (m); returns how
         far the notched direction turned (rad)."""
         before = self._u - self.b * self._z2
-        self._u += turned
-        if self.w0:
-            # state-variable filter z1'' + b z1' + w0^2 z1 = u, stepped semi-implicitly in
-            # path length; the notch is the input less the band-pass output b z1'
-            self._z2 += (self._u - self.w0 * self.w0 * self._z1 - self.b * self._z2) * ds
-            self._z1 += self._z2 * ds
+        if not self.w0:
+            self._u += turned
+            return turned
+        # state-variable filter z1'' + b z1' + w0^2 z1 = u, stepped semi-implicitly in path
+        # length; the notch is the input less the band-pass output b z1'. Substeps keep
+        # w0 ds <= SWAY_MAX_STEP: the step is unstable beyond about 2 (a short stride, or
+        # a long stretch of path between two samples after a dropout)
+        n = max(1, math.ceil(self.w0 * ds / SWAY_MAX_STEP))
+        h, du = ds / n, turned / n
+        for _ in range(n):
+            self._u += du
+            self._z2 += (self._u - self.w0 * self.w0 * self._z1 - self.b * self._z2) * h
+            self._z1 += self._z2 * h
         return self._u - self.b * self._z2 - before
 
 

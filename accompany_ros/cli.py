@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, soak, step, suite, sweep, tables, tune, walks
+    from accompany_ros.bench import demo, faults, flood, soak, step, suite, sweep, tables, tune, walks
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--duration", type=float, default=10.0, help="measured seconds")
     bl.add_argument("--json", action="store_true", help="print one JSON object")
     bl.set_defaults(func=_latency)
+    flood.add_flood_arguments(bsub.add_parser("flood", help="the control loop's rate while its inputs are flooded"))
     faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
     walks.add_walks_arguments(bsub.add_parser("walks", help="real pedestrian walks: admittance vs PID vs VSM"))
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))

@@ -8,6 +8,7 @@ Few tests, each covering several probes, to keep ``make test`` short on two core
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -23,6 +24,7 @@ import numpy as np
 import pytest
 import yaml
 
+from accompany_ros.bench import flood
 from accompany_ros.bench.graph import graph_env, pick_domain
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, config_dir
@@ -66,7 +68,7 @@ class Rig:
     def __init__(self, env: dict[str, str], sim_time: bool = False) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
+        from geometry_msgs.msg import PoseStamped, TwistStamped
         from nav_msgs.msg import Odometry
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -85,7 +87,6 @@ class Rig:
         n = self.node
         self.person_pub = n.create_publisher(PoseStamped, "human/pose", qos_profile_sensor_data)
         self.odom_pub = n.create_publisher(Odometry, "odom", RELIABLE_QOS)
-        self.obst_pub = n.create_publisher(PoseArray, "obstacles", qos_profile_sensor_data)
         self.clock_pub = n.create_publisher(Clock, "/clock", 10) if sim_time else None
         self.cmds: list[tuple[float, float, float, float]] = []  # (wall arrival, stamp, v, w)
         self.diags: list[tuple[float, int, str, dict[str, str]]] = []
@@ -236,87 +237,25 @@ def test_no_lock_out_no_poisoning_and_bad_quaternions_refused() -> None:
           f"after the 1e300 glitch; |w| {w_quat:.3f} rad/s under zero quaternions (before {w_before:.3f})")
 
 
-def _pose_array_bytes(n: int, x0: float) -> bytes:
-    from geometry_msgs.msg import Pose, PoseArray
-    from rclpy.serialization import serialize_message
-
-    m = PoseArray()
-    m.header.frame_id = "odom"
-    m.poses = [Pose() for _ in range(n)]
-    for i, p in enumerate(m.poses):
-        p.position.x, p.position.y = x0 + 0.01 * i, 20.0 + 0.01 * (i % 100)
-    return serialize_message(m)
-
-
-def _cadence(cmds: list[tuple[float, float, float, float]], t0: float, t1: float) -> tuple[float, float]:
-    """(commands per second, longest gap in s) by the controller's own stamps."""
-    stamps = np.array(sorted({c[1] for c in cmds if t0 <= c[0] <= t1}))
-    return (len(stamps) - 1) / float(stamps[-1] - stamps[0]), float(np.diff(stamps).max())
-
-
 def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
-    """/obstacles at 2 kHz (2,000 centres each), then 100k-centre arrays, then person
-    poses flooded: no gap between commands over 250 ms (25 control periods) or 1.5
-    times the quiet loop's longest, and at least 60 % of the quiet loop's rate (the
-    controller's stamps). The defect this guards against stalled the loop: gaps of
-    0.9-4.3 s, at 66-77 commands per second; the gap bound is what fails it. How many
-    ticks a healthy loop loses to a flood depends on the machine, and the flooding probe
-    shares its cores: under 2 of 100 a second on a 2-core box whose control step takes
-    20 us, 3-5 at 33 us, and 10-22 for the 100k-centre arrays at 41 us (longest gaps
-    44-75 ms), so the rate bound only catches a loop that loses 40 % of its ticks or
-    more."""
-    with _controller({"cmd_vel_stamped": True}) as (proc, env, out):
-        rig = Rig(env)
-        try:
-            rig.wait_for_controller()
-            rig.run(1.0)
-            q0 = time.monotonic()
-            rig.run(3.0)
-            q1 = time.monotonic()
-            small, big = _pose_array_bytes(2000, 30.0), _pose_array_bytes(100_000, 30.0)
-            sent = [0]
-
-            def flood(data: bytes, per_step: int) -> Callable[[], None]:
-                def pub() -> None:
-                    for _ in range(per_step):
-                        rig.obst_pub.publish(data)
-                        sent[0] += 1
-                return pub
-
-            t0 = time.monotonic()
-            rig.run(4.0, extra=flood(small, 20))
-            t1 = time.monotonic()
-            small_rate = sent[0] / (t1 - t0)
-            rig.run(3.0, extra=lambda: (rig.obst_pub.publish(big) if round(rig.s * 100) % 10 == 0 else None))
-            t2 = time.monotonic()
-            rig.run(1.0)
-            n_sent = sent[0]
-
-            def pose_flood() -> None:
-                for _ in range(20):
-                    rig.step_person()
-                    sent[0] += 1
-
-            t3 = time.monotonic()
-            rig.run(3.0, extra=pose_flood)
-            t4 = time.monotonic()
-            pose_rate = (sent[0] - n_sent) / (t4 - t3)
-        finally:
-            rig.close()
-    assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
-    rate_quiet, gap_quiet = _cadence(rig.cmds, q0, q1)
-    rate_small, gap_small = _cadence(rig.cmds, t0 + 0.5, t1)
-    rate_big, gap_big = _cadence(rig.cmds, t1 + 0.5, t2)
-    rate_pose, gap_pose = _cadence(rig.cmds, t3 + 0.5, t4)
-    print(f"quiet: {rate_quiet:.1f} cmd/s, longest gap {gap_quiet * 1e3:.0f} ms; flood {small_rate:.0f} Hz x 2000 centres: {rate_small:.1f} cmd/s, longest gap {gap_small * 1e3:.0f} ms; "
-          f"100k centres at 10 Hz: {rate_big:.1f} cmd/s, longest gap {gap_big * 1e3:.0f} ms; "
-          f"person poses at {pose_rate:.0f} Hz: {rate_pose:.1f} cmd/s, longest gap {gap_pose * 1e3:.0f} ms")
-    assert small_rate > 1000.0, small_rate  # the probe itself kept up a flood
-    min_rate, max_gap = 0.6 * rate_quiet, max(0.25, 1.5 * gap_quiet)
-    assert rate_small >= min_rate and gap_small <= max_gap, (rate_small, gap_small, rate_quiet, gap_quiet)
-    assert rate_big >= min_rate and gap_big <= max_gap, (rate_big, gap_big, rate_quiet, gap_quiet)
-    assert rate_pose >= min_rate and gap_pose <= max_gap, (rate_pose, gap_pose, rate_quiet, gap_quiet)
-    assert COMFORT_BAND[0] <= rig.rho() <= COMFORT_BAND[1]
+    """``bench flood``'s phases (/obstacles at 2 kHz with 2,000 centres each, 100k-centre
+    arrays at 10 Hz, person poses at 2 kHz), 3 s each: no gap between commands over
+    250 ms (25 control periods) or 1.5 times the quiet loop's longest, at least 60 % of
+    the quiet loop's rate (the controller's stamps), and the robot beside the person
+    throughout. The defect this guards against stalled the loop: gaps of 0.9-4.3 s, at
+    66-77 commands per second; the gap bound is what fails it. The rate target itself
+    (90 % of the quiet rate, gaps under 100 ms) is the benchmark's, since how many
+    ticks a healthy loop loses to a flood depends on the machine and on what else runs
+    on its cores (docs/results.md)."""
+    r = flood.measure(phase=3.0)
+    ph = r["phases"]
+    print(json.dumps(r))
+    assert ph["obstacles_2k"]["sent_hz"] > 1000.0 and ph["person_2k"]["sent_hz"] > 1000.0, ph  # the probe kept up
+    quiet = ph["quiet"]
+    max_gap = max(0.25, 1.5 * quiet["longest_gap_s"])
+    for name in ("obstacles_2k", "obstacles_100k", "person_2k"):
+        assert ph[name]["ratio_to_quiet"] >= 0.6 and ph[name]["longest_gap_s"] <= max_gap, (name, ph)
+    assert COMFORT_BAND[0] <= r["rho_min"] and r["rho_max"] <= COMFORT_BAND[1], r
 
 
 def test_safety_parameters_are_not_remote_controllable_and_brakes_cannot_be_configured_away() -> None:

@@ -32,7 +32,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from accompany_ros.bench.graph import bin_dir, graph_env
+from accompany_ros.bench.graph import GraphError, bin_dir, graph_env
 from accompany_ros.core.params import ControllerConfig, config_dir
 
 #: seconds of plain walking before the quiet phase (discovery, the approach settles)
@@ -65,7 +65,7 @@ def cadence(stamps: list[float]) -> tuple[float, float]:
     return (len(stamps) - 1) / (stamps[-1] - stamps[0]), max(gaps)
 
 
-def measure(phase: float = 4.0, params: dict[str, Any] | None = None) -> dict[str, Any]:
+def measure(phase: float = 4.0) -> dict[str, Any]:
     """Run the four phases against a fresh controller process; per phase the rate sent,
     commands per second, longest gap and ratio to quiet, and the closest and farthest
     the robot was from the person over the run."""
@@ -79,10 +79,8 @@ def measure(phase: float = 4.0, params: dict[str, Any] | None = None) -> dict[st
     from accompany_ros.nodes.common import RELIABLE_QOS, sec_to_stamp
 
     env = graph_env()
-    overrides = [a for k, v in {"cmd_vel_stamped": True, **(params or {})}.items()
-                 for a in ("-p", f"{k}:={json.dumps(v) if isinstance(v, bool) else v}")]
     proc = subprocess.Popen([str(bin_dir() / "controller"), "--ros-args", "--params-file",
-                             str(config_dir() / "controller.yaml"), *overrides], env=env,
+                             str(config_dir() / "controller.yaml"), "-p", "cmd_vel_stamped:=true"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
         os.environ.setdefault(k, env[k])
@@ -181,7 +179,7 @@ def measure(phase: float = 4.0, params: dict[str, Any] | None = None) -> dict[st
         proc.terminate()
         log = proc.communicate(timeout=15)[0]
     if proc.returncode != 0 or "Traceback" in log:
-        raise RuntimeError(f"controller failed (exit {proc.returncode}):\n{log}")
+        raise GraphError(f"controller failed (exit {proc.returncode}):\n{log}")
     out: dict[str, Any] = {"phase_s": phase, "rho_min": rho[0], "rho_max": rho[1], "phases": {}}
     quiet_rate = 0.0
     for name, (t0, t1, sent_rate) in spans.items():
@@ -192,7 +190,6 @@ def measure(phase: float = 4.0, params: dict[str, Any] | None = None) -> dict[st
         out["phases"][name] = {"sent_hz": sent_rate, "cmd_per_s": rate, "longest_gap_s": gap,
                                "ratio_to_quiet": rate / quiet_rate if quiet_rate else 0.0}
     return out
-
 
 
 def _repeat(n: int, publish: Callable[[], None]) -> int:

@@ -433,3 +433,26 @@ def test_sigint_never_ends_in_a_traceback(node: str) -> None:
         proc.send_signal(signal.SIGINT)
         text = head + proc.communicate(timeout=20)[0]
         assert proc.returncode == 0 and "Traceback" not in text, (delay, text)
+
+
+def test_a_teardown_that_hangs_still_ends_the_process_after_the_last_work() -> None:
+    """A node whose teardown never returns (as a DDS participant's once did after a
+    SIGTERM in CI): the final work (``on_exit``: the zero command, the bag's close) runs
+    first, and the process ends with its exit code within TEARDOWN_TIMEOUT, with one line
+    saying why."""
+    from accompany_ros.nodes.common import TEARDOWN_TIMEOUT
+
+    script = (
+        "import time\n"
+        "from accompany_ros.nodes import common\n"
+        "class Stuck:\n"
+        "    def destroy_node(self):\n"
+        "        time.sleep(1e6)\n"
+        "common._shutdown('probe', Stuck(), lambda n: print('final work done', flush=True), 0)\n"
+        "print('not reached')\n")
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - t0
+    assert r.returncode == 0 and "final work done" in r.stdout and "not reached" not in r.stdout, r
+    assert "probe: node and DDS teardown did not finish" in r.stderr, r.stderr
+    assert TEARDOWN_TIMEOUT <= took < TEARDOWN_TIMEOUT + 10.0, took

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import os
 import signal
 import sys
 import threading
@@ -33,6 +34,8 @@ RELIABLE_QOS = QoSProfile(
 )
 #: spin_once timeout, so that signals are handled while the clock stands still (s)
 SPIN_PERIOD = 0.1
+#: the longest the node and DDS teardown may take after a stop, s (see _shutdown)
+TEARDOWN_TIMEOUT = 5.0
 
 
 class StartError(AccompanyError):
@@ -211,26 +214,39 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
         if not stopping.is_set():
             raise
     finally:
-        _shutdown(prog, node, on_exit)
+        _shutdown(prog, node, on_exit, code)
     return code
 
 
-def _shutdown(prog: str, node: Node | None, on_exit: Callable[[Node], None] | None) -> None:
-    """Final zero command, node and context down; a stop signal that lands in here (it
-    arrives once) only skips the step it interrupted."""
-    steps: list[Callable[[], Any]] = []
-    if node is not None:
-        if on_exit is not None:
-            steps.append(lambda: on_exit(node))
-        steps.append(node.destroy_node)
-    steps.append(rclpy.try_shutdown)
-    for step in steps:
+def _shutdown(prog: str, node: Node | None, on_exit: Callable[[Node], None] | None, code: int) -> None:
+    """Final zero command (``on_exit``), then node and context down; a stop signal that
+    lands in here (it arrives once) only skips the step it interrupted. Tearing down the
+    node and the DDS participant is bounded by TEARDOWN_TIMEOUT: in one CI run the sim's
+    never returned after a SIGTERM (it was killed 15 s later), and a node asked to stop
+    must stop (its own last work, the zero command or the bag's close, is done before)."""
+    def step(action: Callable[[], Any]) -> None:
         try:
-            step()
+            action()
         except KeyboardInterrupt:
             pass
         except Exception as err:  # noqa: BLE001 - shutdown must go on
             print(f"{prog}: on shutdown: {err}", file=sys.stderr)
+
+    if node is not None and on_exit is not None:
+        step(lambda: on_exit(node))
+    watchdog = threading.Timer(TEARDOWN_TIMEOUT, _teardown_stalled, (prog, code))
+    watchdog.daemon = True
+    watchdog.start()
+    if node is not None:
+        step(node.destroy_node)
+    step(rclpy.try_shutdown)
+    watchdog.cancel()
+
+
+def _teardown_stalled(prog: str, code: int) -> None:
+    print(f"{prog}: node and DDS teardown did not finish within {TEARDOWN_TIMEOUT:.0f} s; exiting", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def message_class(msgtype: str) -> Any:

@@ -101,11 +101,11 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
     odom_pub = node.create_publisher(Odometry, "odom", RELIABLE_QOS)
     obst_pub = node.create_publisher(PoseArray, "obstacles", qos_profile_sensor_data)
     node.create_subscription(TwistStamped, "cmd_vel", on_cmd, RELIABLE_QOS)
-    t_start = time.monotonic()
+    t_start = [math.inf]  # the warm-up's start, once the controller is on the graph
     rho = [math.inf, 0.0]
 
     def person_x() -> float:
-        t = time.monotonic() - t_start - 1.0  # stands 1 s, then walks off to 1 m/s within 1 s
+        t = time.monotonic() - t_start[0] - 1.0  # stands 1 s, then walks off to 1 m/s within 1 s
         return 0.0 if t <= 0.0 else 0.5 * t * t if t < 1.0 else t - 0.5
 
     def publish_person(now: float) -> None:
@@ -121,11 +121,12 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
         how many messages ``extra`` sent."""
         sent = 0
         end = time.monotonic() + seconds
-        nxt = time.monotonic()
-        while time.monotonic() < end:
-            base["th"] += base["w"] * STEP
-            base["x"] += base["v"] * math.cos(base["th"]) * STEP
-            base["y"] += base["v"] * math.sin(base["th"]) * STEP
+        nxt = last = time.monotonic()
+        while (now_m := time.monotonic()) < end:
+            dt, last = now_m - last, now_m  # the base moves in wall time, as the person does
+            base["th"] += base["w"] * dt
+            base["x"] += base["v"] * math.cos(base["th"]) * dt
+            base["y"] += base["v"] * math.sin(base["th"]) * dt
             now = time.time()
             o = Odometry()
             sec_to_stamp(now, o.header.stamp)
@@ -167,6 +168,7 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
         while (odom_pub.get_subscription_count() == 0 or not node.count_publishers("cmd_vel")) \
                 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
+        t_start[0] = time.monotonic()
         run(WARMUP)
         for name in PHASES:
             t0 = time.monotonic()

@@ -45,7 +45,8 @@ PHASES = ("quiet", "obstacles_2k", "obstacles_100k", "person_2k")
 
 
 def pose_array_bytes(n: int, x0: float, y0: float = ASIDE) -> bytes:
-    """A serialized PoseArray of ``n`` centres in a 1 m x 10 m patch at (x0, y0)."""
+    """A serialized PoseArray of ``n`` centres from (x0, y0) on along x, 1 cm apart, in
+    a strip 1 m wide."""
     from geometry_msgs.msg import Pose, PoseArray
     from rclpy.serialization import serialize_message
 

@@ -41,7 +41,6 @@ WARMUP = 3.0
 STEP = 0.01
 #: the obstacle arrays lie this far beside the walk, m
 ASIDE = 20.0
-PHASES = ("quiet", "obstacles_2k", "obstacles_100k", "person_2k")
 
 
 def pose_array_bytes(n: int, x0: float, y0: float = ASIDE) -> bytes:
@@ -77,7 +76,7 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
 
-    from accompany_ros.nodes.common import RELIABLE_QOS, sec_to_stamp
+    from accompany_ros.nodes.common import RELIABLE_QOS, sec_to_stamp, stamp_to_sec
 
     env = graph_env()
     proc = subprocess.Popen([str(bin_dir() / "controller"), "--ros-args", "--params-file",
@@ -95,7 +94,7 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
     stamps: list[tuple[float, float]] = []  # (wall arrival, command stamp)
 
     def on_cmd(m: Any) -> None:
-        stamps.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9))
+        stamps.append((time.monotonic(), stamp_to_sec(m.header.stamp)))
         base["v"], base["w"] = m.twist.linear.x, m.twist.angular.z
 
     person_pub = node.create_publisher(PoseStamped, "human/pose", qos_profile_sensor_data)
@@ -171,9 +170,9 @@ def measure(phase: float = 4.0) -> dict[str, Any]:
             ex.spin_once(timeout_sec=0.05)
         t_start[0] = time.monotonic()
         run(WARMUP)
-        for name in PHASES:
+        for name, flood in floods.items():
             t0 = time.monotonic()
-            n = run(phase, floods[name])
+            n = run(phase, flood)
             t1 = time.monotonic()
             spans[name] = (t0, t1, n / (t1 - t0))
     finally:

@@ -1,5 +1,6 @@
 """The recorder loses nothing: SIGKILL mid-run keeps all but the last flush period, an
-unwritable folder is one line at start, and 10x the demo's rates are recorded in full."""
+unwritable folder is one line at start, 10x the demo's rates are recorded in full, and
+--duration ends with a closed bag."""
 
 from __future__ import annotations
 
@@ -120,3 +121,19 @@ def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
     # the machine is starved (the recorder's queue is not the bottleneck): at most 1 %
     assert all(n == m for t, (n, m) in counts.items() if t not in best_effort), counts
     assert all(m >= 0.99 * n for t, (n, m) in counts.items() if t in best_effort), counts
+
+
+def test_duration_ends_the_recording_with_a_complete_bag(tmp_path: Path) -> None:
+    env = _env(3)
+    bag = tmp_path / "bag"
+    pub = _publisher(env, tmp_path / "pub.json", duration=30.0, factor=1.0)
+    r = subprocess.run([str(BIN / "record"), "--output", str(bag), "--cmd-vel-twist", "--duration", "3"], env=env,
+                       capture_output=True, text=True, timeout=60)
+    pub.terminate()
+    pub.wait(20)
+    # the end of --duration is a stop like SIGINT: exit 0, the bag closed (readable without
+    # repair), and no exception reported by the executor on the way
+    assert r.returncode == 0 and "FATAL" not in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("record: "), r.stderr
+    got = _recorded(bag)
+    assert len(got.get("/odom", set())) > 50, {t: len(v) for t, v in got.items()}

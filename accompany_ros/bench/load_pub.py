@@ -6,7 +6,7 @@ Twist), and on exit one JSON line gives the count per topic and the wall time at
 about ten messages a second of each topic were published, so a reader can tell which messages
 were old enough to be flushed.
 
-    python -m accompany_ros.nodes.load_pub --factor 10 --duration 5 --log out.json
+    python -m accompany_ros.bench.load_pub --factor 10 --duration 5 --log out.json
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.utilities import remove_ros_args
@@ -79,7 +79,7 @@ class LoadPub(Node):
         print(json.dumps({"counts": self.counts}), flush=True)
 
 
-def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
+def _loop(node: Node, executor: Executor) -> None:
     assert isinstance(node, LoadPub)
     end = time.monotonic() + node.opts.wait
     # matched at the writer, not merely seen in the graph: a subscriber discovered but

@@ -18,7 +18,7 @@ from rclpy.exceptions import (
     InvalidParameterValueException,
     ParameterUninitializedException,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -181,9 +181,14 @@ def _stop_on_signal(stopping: threading.Event) -> None:
     threading.Thread(target=watch, name="stop-signals", daemon=True).start()
 
 
-def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleThreadedExecutor], None] | None = None,
-        on_exit: Callable[[Node], None] | None = None, args: list[str] | None = None) -> int:
+def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, Executor], None] | None = None,
+        on_exit: Callable[[Node], None] | None = None, args: list[str] | None = None,
+        executor: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """The Jazzy main pattern with one-line errors.
+
+    ``executor`` makes the node's executor; a node whose callbacks raise (a StartError
+    from a timer) keeps the default, rclpy's EventsExecutor logs such an exception as FATAL
+    before it passes it on.
 
     rclpy's own signal handlers shut the context down before we could publish a final
     zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead (see
@@ -198,13 +203,13 @@ def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, SingleTh
     try:
         node = make_node()
         refuse_unknown_parameters(node)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        spinner = executor()
+        spinner.add_node(node)
         if loop is not None:
-            loop(node, executor)
+            loop(node, spinner)
         else:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_PERIOD)
+                spinner.spin_once(timeout_sec=SPIN_PERIOD)
     except AccompanyError as err:  # StartError, ParameterError, a bad scenario
         print(f"{prog}: {err}", file=sys.stderr)
         code = 2

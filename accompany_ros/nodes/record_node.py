@@ -9,6 +9,13 @@ Crash safety: the MCAP writer keeps the open chunk in memory; a steady-clock tim
 and flushes it every ``flush_period`` so a SIGKILL loses at most that much. (A killed bag
 has no summary or metadata.yaml; ``accompany bag repair`` restores them.)
 
+Throughput: rclpy's C++ EventsExecutor dispatches a message in about half the time of the
+Python SingleThreadedExecutor (~100 against ~230 us per message with the write, on a
+2-core box); at ten times the demo's rates under a 2-process CPU hog the Python executor
+fell over a second behind and lost about a fifth of each 1 kHz stream in the subscription
+queue. That executor logs an exception raised in a callback as FATAL, so the callbacks here
+never raise: the end of ``--duration`` and a failed write set ``stop``, and the loop ends on it.
+
     record [--duration S] [--output DIR] [--topics T ...] --ros-args ...
 """
 
@@ -21,7 +28,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import Executor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -29,7 +39,14 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
-from accompany_ros.nodes.common import StartError, declare, message_class, refuse_unknown_parameters, run
+from accompany_ros.nodes.common import (
+    SPIN_PERIOD,
+    StartError,
+    declare,
+    message_class,
+    refuse_unknown_parameters,
+    run,
+)
 
 #: what the demo, the evaluators and a Foxglove replay need, with their types (so
 #: recording can start before the publishers exist); other topics are typed from the
@@ -109,6 +126,8 @@ class RecordNode(Node):
         self.connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self.dirty = False
+        #: set by a callback to end the recording: True at the end of --duration, the error of a failed write
+        self.stop: bool | StartError = False
         for topic, msgtype in self.types.items():
             if msgtype not in self.typestore.fielddefs:
                 raise StartError(f"unknown message type {msgtype!r} for {topic}")
@@ -154,18 +173,21 @@ class RecordNode(Node):
         return conn
 
     def _on_msg(self, topic: str, data: bytes) -> None:
+        if self.stop:
+            return
         try:
             self.writer.write(self._connection(topic), self.get_clock().now().nanoseconds, data)
         except OSError as err:  # a full disk is one clear error, not a silent gap
-            raise StartError(f"writing {self.path} failed: {err}") from err
+            self.stop = StartError(f"writing {self.path} failed: {err}")
+            return
         self.counts[topic] += 1
         self.dirty = True
 
     def flush(self) -> None:
         if self.t_end is not None and time.monotonic() >= self.t_end:
-            raise KeyboardInterrupt  # --duration reached: stop like on SIGINT
+            self.stop = self.stop or True  # --duration reached: stop like on SIGINT
         storage = self.writer.storage
-        if self.dirty and storage is not None:
+        if self.dirty and storage is not None and not isinstance(self.stop, StartError):
             try:
                 # rosbags closes a chunk only at 1 MiB; close it now so it reaches the disk
                 close_chunk = getattr(storage, "close_chunk", None)
@@ -176,7 +198,7 @@ class RecordNode(Node):
                 if bio is not None:
                     bio.flush()
             except OSError as err:  # a full disk shows here: one clear error, not a silent gap
-                raise StartError(f"writing {self.path} failed: {err}") from err
+                self.stop = StartError(f"writing {self.path} failed: {err}")
             self.dirty = False
 
     def close(self) -> None:
@@ -194,7 +216,15 @@ def main(args: list[str] | None = None) -> int:
         if isinstance(node, RecordNode):
             node.close()
 
-    return run("record", lambda: RecordNode(opts), on_exit=on_exit, args=argv)
+    return run("record", lambda: RecordNode(opts), loop=_loop, on_exit=on_exit, args=argv, executor=EventsExecutor)
+
+
+def _loop(node: Node, executor: Executor) -> None:
+    assert isinstance(node, RecordNode)
+    while rclpy.ok() and not node.stop:
+        executor.spin_once(timeout_sec=SPIN_PERIOD)
+    if isinstance(node.stop, StartError):
+        raise node.stop
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -114,7 +114,7 @@ def offered_qos(conn: Connection) -> QoSProfile:
 MATCH_SETTLE = 0.5
 
 
-def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
+def _loop(node: Node, executor: Executor) -> None:
     assert isinstance(node, ReplayNode)
     o = node.opts
     t_first = node.reader.start_time + int(o.start * 1e9)

@@ -31,7 +31,7 @@ from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -237,7 +237,7 @@ class SimNode(Node):
             return self.cmd_stamp >= self.world.t - STAMP_EPS
         return self.cmd_count > count_before
 
-    def wait_ready(self, executor: SingleThreadedExecutor) -> None:
+    def wait_ready(self, executor: Executor) -> None:
         """Wait until the controller and the other listeners are on the graph. A listener
         counts once it subscribes to odometry as well as to /clock: a node on sim time
         subscribes to /clock as it is made, before its own topics (a recorder that joined
@@ -265,7 +265,7 @@ def _pose(x: float, y: float, yaw: float) -> PoseMsg:
     return p
 
 
-def _loop(node: Node, executor: SingleThreadedExecutor) -> None:
+def _loop(node: Node, executor: Executor) -> None:
     assert isinstance(node, SimNode)
     node.wait_ready(executor)
     wall0 = time.monotonic()

@@ -46,7 +46,7 @@ def graph(tmp: Path, scenario: str, source: str, **kw: object) -> tuple[GraphRun
         kw["controller"] = {**AMFITRACK_ESTIMATOR, **kw.get("controller", {})}  # type: ignore[dict-item]
     r = run_graph(scenario, tmp, source=source, domain_id=domain_id(), **kw)  # type: ignore[arg-type]
     assert r.returncodes["sim"] == 0, r.logs["sim"]
-    assert "Traceback" not in "".join(r.logs.values()), r.logs
+    assert not any(bad in "".join(r.logs.values()) for bad in ("Traceback", "[FATAL]")), r.logs
     return r, read_bag(r.bag, CFG)
 
 

@@ -111,7 +111,9 @@ def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
     pub.wait(60)
     time.sleep(1.0)
     rec.send_signal(signal.SIGINT)
-    rec.wait(20)
+    assert rec.wait(20) == 0
+    # a stop signal is no exception in a callback (the events executor logs those as FATAL)
+    assert "FATAL" not in (tmp_path / "record.log").read_text()
     log = json.loads((tmp_path / "pub.json").read_text())
     got = _recorded(bag)
     counts = {t: (n, len(got.get(t, set()))) for t, n in log["counts"].items()}

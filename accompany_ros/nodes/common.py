@@ -19,6 +19,7 @@ from rclpy.exceptions import (
     ParameterUninitializedException,
 )
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -153,9 +154,19 @@ def sec_to_stamp(t: float, msg_stamp: Any) -> Any:
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
-def _stop_on_signal(stopping: threading.Event) -> None:
-    """SIGINT/SIGTERM become one KeyboardInterrupt in the main thread, between two Python
-    bytecodes, never inside a C call of rcl or the DDS layer.
+#: set by the first stop signal
+_STOPPING = threading.Event()
+
+
+def stop_requested() -> bool:
+    """A stop signal has arrived: the loop of a node run with ``events`` ends on it."""
+    return _STOPPING.is_set()
+
+
+def _stop_on_signal(interrupt: bool) -> None:
+    """SIGINT/SIGTERM set :func:`stop_requested` and, with ``interrupt``, become one
+    KeyboardInterrupt in the main thread, between two Python bytecodes, never inside a C
+    call of rcl or the DDS layer.
 
     Delivered the usual way a signal interrupts whatever call the thread it lands in is
     making (``take_message`` then raised RuntimeError: a traceback in about 1 of 90
@@ -163,12 +174,15 @@ def _stop_on_signal(stopping: threading.Event) -> None:
     inherit the mask) and a watcher thread takes them with sigwait. Threads that existed
     before (a BLAS pool started at import) still take them with Python's handler, which
     also runs in the main thread. Only the first signal counts: a second one during the
-    shutdown would cut the final zero command short."""
+    shutdown would cut the final zero command short. Without ``interrupt`` (rclpy's C++
+    EventsExecutor, which logs an exception raised in a callback as FATAL) the node's loop
+    polls :func:`stop_requested` instead."""
 
     def on_signal(signum: int, frame: types.FrameType | None) -> None:
-        if not stopping.is_set():
-            stopping.set()
-            raise KeyboardInterrupt
+        if not _STOPPING.is_set():
+            _STOPPING.set()
+            if interrupt:
+                raise KeyboardInterrupt
 
     for sig in STOP_SIGNALS:
         signal.signal(sig, on_signal)
@@ -176,47 +190,46 @@ def _stop_on_signal(stopping: threading.Event) -> None:
 
     def watch() -> None:
         signal.sigwait(STOP_SIGNALS)
-        _thread.interrupt_main(signal.SIGINT)  # runs on_signal in the main thread
+        if interrupt:
+            _thread.interrupt_main(signal.SIGINT)  # runs on_signal in the main thread
+        else:
+            _STOPPING.set()
 
     threading.Thread(target=watch, name="stop-signals", daemon=True).start()
 
 
 def run(prog: str, make_node: Callable[[], Node], loop: Callable[[Node, Executor], None] | None = None,
-        on_exit: Callable[[Node], None] | None = None, args: list[str] | None = None,
-        executor: Callable[[], Executor] = SingleThreadedExecutor) -> int:
+        on_exit: Callable[[Node], None] | None = None, args: list[str] | None = None, events: bool = False) -> int:
     """The Jazzy main pattern with one-line errors.
-
-    ``executor`` makes the node's executor; a node whose callbacks raise (a StartError
-    from a timer) keeps the default, rclpy's EventsExecutor logs such an exception as FATAL
-    before it passes it on.
 
     rclpy's own signal handlers shut the context down before we could publish a final
     zero command, so SIGINT/SIGTERM raise KeyboardInterrupt here instead (see
     :func:`_stop_on_signal`) and ``on_exit`` runs while the node can still publish. An
-    error raised while stopping is part of the stop, not a bug to report.
+    error raised while stopping is part of the stop, not a bug to report. ``events``:
+    rclpy's C++ EventsExecutor (for throughput, see nodes/record_node.py); the node's
+    callbacks then must not raise, and its ``loop`` ends on :func:`stop_requested`.
     """
-    stopping = threading.Event()
-    _stop_on_signal(stopping)
+    _stop_on_signal(interrupt=not events)
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
     code = 0
     try:
         node = make_node()
         refuse_unknown_parameters(node)
-        spinner = executor()
-        spinner.add_node(node)
+        executor = EventsExecutor() if events else SingleThreadedExecutor()
+        executor.add_node(node)
         if loop is not None:
-            loop(node, spinner)
+            loop(node, executor)
         else:
-            while rclpy.ok():
-                spinner.spin_once(timeout_sec=SPIN_PERIOD)
+            while rclpy.ok() and not _STOPPING.is_set():
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
     except AccompanyError as err:  # StartError, ParameterError, a bad scenario
         print(f"{prog}: {err}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if not stopping.is_set():
+        if not _STOPPING.is_set():
             raise
     finally:
         _shutdown(prog, node, on_exit, code)

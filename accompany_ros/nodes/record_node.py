@@ -14,7 +14,8 @@ Python SingleThreadedExecutor (~100 against ~230 us per message with the write, 
 2-core box); at ten times the demo's rates under a 2-process CPU hog the Python executor
 fell over a second behind and lost about a fifth of each 1 kHz stream in the subscription
 queue. That executor logs an exception raised in a callback as FATAL, so the callbacks here
-never raise: the end of ``--duration`` and a failed write set ``stop``, and the loop ends on it.
+never raise: the end of ``--duration`` and a failed write set ``stop``, a stop signal sets
+``stop_requested``, and the loop ends on either.
 
     record [--duration S] [--output DIR] [--topics T ...] --ros-args ...
 """
@@ -31,7 +32,6 @@ from typing import Any
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -46,6 +46,7 @@ from accompany_ros.nodes.common import (
     message_class,
     refuse_unknown_parameters,
     run,
+    stop_requested,
 )
 
 #: what the demo, the evaluators and a Foxglove replay need, with their types (so
@@ -216,12 +217,12 @@ def main(args: list[str] | None = None) -> int:
         if isinstance(node, RecordNode):
             node.close()
 
-    return run("record", lambda: RecordNode(opts), loop=_loop, on_exit=on_exit, args=argv, executor=EventsExecutor)
+    return run("record", lambda: RecordNode(opts), loop=_loop, on_exit=on_exit, args=argv, events=True)
 
 
 def _loop(node: Node, executor: Executor) -> None:
     assert isinstance(node, RecordNode)
-    while rclpy.ok() and not node.stop:
+    while rclpy.ok() and not node.stop and not stop_requested():
         executor.spin_once(timeout_sec=SPIN_PERIOD)
     if isinstance(node.stop, StartError):
         raise node.stop

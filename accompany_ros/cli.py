@@ -16,7 +16,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from accompany_ros.bench import demo, faults, flood, soak, step, suite, sweep, tables, tune, walks
+    from accompany_ros.bench import demo, faults, flood, record_load, soak, step, suite, sweep, tables, tune, walks
     from accompany_ros.evaluate import cli as eval_cli
 
     p = _Parser(prog="accompany", description=__doc__)
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--json", action="store_true", help="print one JSON object")
     bl.set_defaults(func=_latency)
     flood.add_flood_arguments(bsub.add_parser("flood", help="the control loop's rate while its inputs are flooded"))
+    record_load.add_record_arguments(bsub.add_parser("record", help="what the recorder keeps at multiples of the demo's rates"))
     faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
     walks.add_walks_arguments(bsub.add_parser("walks", help="real pedestrian walks: admittance vs PID vs VSM"))
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))

@@ -12,13 +12,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import pytest
-from rosbags.highlevel import AnyReader
 
+from accompany_ros.bench import record_load
+from accompany_ros.bench.graph import pick_domain
+from accompany_ros.bench.record_load import recorded
 from accompany_ros.evaluate.repair import repair
-from accompany_ros.nodes.record_node import BEST_EFFORT_TOPICS
 
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
@@ -44,20 +44,6 @@ def _publisher(env: dict[str, str], log: Path, duration: float, factor: float) -
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _sequence(topic: str, msg: Any) -> int:
-    if topic == "/cmd_vel":
-        return int(msg.linear.y)
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def _recorded(bag: Path) -> dict[str, set[int]]:
-    out: dict[str, set[int]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages():
-            out.setdefault(conn.topic, set()).add(_sequence(conn.topic, reader.deserialize(raw, conn.msgtype)))
-    return out
-
-
 def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
     env = _env(0)
     bag = tmp_path / "bag"
@@ -76,7 +62,7 @@ def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
     log = json.loads((tmp_path / "pub.json").read_text())
     lines = repair(bag)  # a killed bag has no summary and no metadata.yaml
     assert any("recovered" in ln for ln in lines), lines
-    got = _recorded(bag)
+    got = recorded(bag)
     report = {}
     for topic, marks in log["marks"].items():
         # messages published at least LOSS_BOUND before the kill: all must be there
@@ -104,25 +90,14 @@ def test_unwritable_folder_is_one_line_at_start(tmp_path: Path) -> None:
 
 
 def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
-    env = _env(2)
-    bag = tmp_path / "bag"
-    rec = _record(bag, env, tmp_path / "record.log")
-    pub = _publisher(env, tmp_path / "pub.json", duration=4.0, factor=10.0)
-    pub.wait(60)
-    time.sleep(1.0)
-    rec.send_signal(signal.SIGINT)
-    assert rec.wait(20) == 0
+    r = record_load.measure(record_load.TARGET_FACTOR, 4.0, tmp_path, pick_domain(2))
+    print("published, recorded at 10x:", r["topics"])
     # a stop signal is no exception in a callback (the events executor logs those as FATAL)
     assert "FATAL" not in (tmp_path / "record.log").read_text()
-    log = json.loads((tmp_path / "pub.json").read_text())
-    got = _recorded(bag)
-    counts = {t: (n, len(got.get(t, set()))) for t, n in log["counts"].items()}
-    print("published, recorded at 10x:", counts)
-    best_effort = {"/" + name for name in BEST_EFFORT_TOPICS}
     # reliable streams complete; a best-effort stream may lose a sample in DDS itself when
     # the machine is starved (the recorder's queue is not the bottleneck): at most 1 %
-    assert all(n == m for t, (n, m) in counts.items() if t not in best_effort), counts
-    assert all(m >= 0.99 * n for t, (n, m) in counts.items() if t in best_effort), counts
+    assert r["lost_reliable"] == 0, r["topics"]
+    assert all(v["lost"] <= 0.01 * v["published"] for v in r["topics"].values()), r["topics"]
 
 
 def test_duration_ends_the_recording_with_a_complete_bag(tmp_path: Path) -> None:
@@ -137,5 +112,5 @@ def test_duration_ends_the_recording_with_a_complete_bag(tmp_path: Path) -> None
     # repair), and no exception reported by the executor on the way
     assert r.returncode == 0 and "FATAL" not in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith("record: "), r.stderr
-    got = _recorded(bag)
+    got = recorded(bag)
     assert len(got.get("/odom", set())) > 50, {t: len(v) for t, v in got.items()}

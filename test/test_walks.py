@@ -154,6 +154,36 @@ def test_step_back_never_enters_the_intimate_zone(sensing: str) -> None:
     assert _in_band_after(log, t_walks_on + 5.0)
 
 
+def test_a_person_stepping_back_is_accompanied_backwards_where_their_facing_is_known() -> None:
+    """With the person's true state (their facing kept through the step back) the robot
+    reverses beside them: in the band throughout, no side change, never closer than 0.9 m.
+    A position-only source reads the step back as a walk the other way (covered above)."""
+    log, m = _scripted("step_back", "truth")
+    assert m.t_uc == 0.0 and log.alpha_d is None
+    assert np.min(_rho(log)) >= 0.9
+    assert np.min(log.cmd[:, 0]) < -0.3  # it did reverse, at about the person's pace
+    assert np.min(log.cmd[:, 0]) >= -tables.default_config().give_way.reverse_speed - 1e-9
+
+
+def test_the_robot_reverses_only_from_beside_a_person_stepping_back() -> None:
+    """Stepping back needs the robot beside the person and facing their way, and the
+    person backing without turning: ahead of them, facing away, or with the heading
+    turning (a turn-about under way) it does not reverse."""
+    cfg = tables.default_config()
+    backing = PersonState(0.0, 0.0, 0.0, -0.5, 0.0)  # facing +x, walking back at 0.5 m/s
+
+    def first_v(robot: Pose, person: PersonState) -> float:
+        ctrl = AccompanyController(cfg)
+        _engage(ctrl, PersonState(0.0, 0.0, 0.0))
+        return min(ctrl.step(0.01 * k, robot, (0.0, 0.0), person).v for k in range(1, 30))
+
+    assert first_v(Pose(0.0, 1.0, 0.0), backing) < -0.1  # beside, facing their way: backs with them
+    assert first_v(Pose(0.0, 1.0, math.pi), backing) >= 0.0  # beside, facing away
+    assert first_v(Pose(1.5, 0.3, 0.0), backing) >= 0.0  # ahead of them
+    turning = PersonState(0.0, 0.0, 0.0, -0.5, 0.0, 1.0)
+    assert first_v(Pose(0.0, 1.0, 0.0), turning) >= 0.0
+
+
 @pytest.mark.parametrize("sensing", ["vicon", "amfitrack"])
 def test_stop_and_go_five_times(sensing: str) -> None:
     log, m = _scripted("stop_and_go", sensing)

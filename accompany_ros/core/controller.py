@@ -8,7 +8,8 @@
 Rules beyond the paper, the same help for every method: each closes on the point it
 tracks (admittance's reference, PID's and VSM's X_d) no faster than the base can brake to
 that point's speed (:func:`closing_cap`); a turn beyond w_max keeps its arc in the band's
-outer half; and each makes way for the person's own walk (core/makeway.py). And the
+outer half; each makes way for the person's own walk (core/makeway.py); and each steps
+back beside a person who steps back (:meth:`AccompanyController._step_back`). And the
 admittance filter's reference, a state the baselines do not have, is held within reach of
 the comfort band (:meth:`~accompany_ros.core.admittance.AdmittanceFilter.confine`).
 
@@ -67,6 +68,26 @@ PATH_SWITCH_Y = 0.15
 #: ... or, nearer the line, the side it is heading for once its heading points this much
 #: across the path (|sin beta|)
 PATH_SWITCH_HEADING = 0.5
+
+
+#: the person steps back (walks backwards, facing their way) when their velocity points
+#: within this of straight behind them, rad ...
+BACK_CONE = math.pi / 4.0
+#: ... at least at this speed, m/s (inner_loop.HOLD_SPEED: slower is standing) and turning
+#: at most this fast, rad/s (a heading that turns fast is a turn-about under way: a walk
+#: the other way, not a step back)
+BACK_TURN = 0.5
+#: the robot steps back with them while it faces within this of their way, rad
+BACK_FACING = 0.5
+
+
+def stepping_back(robot: Pose, person: PersonState) -> bool:
+    """The person walks backwards, facing their way, and the robot faces that way too:
+    it steps back with them (see :meth:`AccompanyController._step_back`)."""
+    speed = math.hypot(person.vx, person.vy)
+    if speed < HOLD_SPEED or abs(person.w) > BACK_TURN or abs(wrap(robot.th - person.th)) > BACK_FACING:
+        return False
+    return -(person.vx * math.cos(person.th) + person.vy * math.sin(person.th)) >= speed * math.cos(BACK_CONE)
 
 
 def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) -> float:
@@ -228,6 +249,10 @@ class AccompanyController:
                                                                  every_obstacle)
         if made is not None:
             v0, w0, dv, dw = made[0], made[1], 0.0, 0.0
+        if made is None and give_way is None and self._beside(*zeta(robot, person)[:2]) \
+                and stepping_back(robot, person):
+            v0, w0 = self._step_back(robot, xd, xd_vel, person)
+            reverse = -cfg.give_way.reverse_speed
         if give_way is not None:  # a walker is on a collision course: their way first
             v0, w0, dv, dw = give_way[0], give_way[1], 0.0, 0.0
             reverse = -cfg.give_way.reverse_speed
@@ -238,6 +263,29 @@ class AccompanyController:
         return ControlOutput(v, w, xd, ref, force, sigma, dv != 0.0 or dw != 0.0 or give_way is not None,
                              target.forced or give_way is not None, self.side, give_way is not None, reverse,
                              made is not None)
+
+    def _beside(self, rho: float, alpha: float) -> bool:
+        """Within ENGAGED_RHO of rho_d and ENGAGED_ALPHA of the side's alpha_d."""
+        return abs(rho - self.cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA
+
+    def _step_back(self, robot: Pose, xd: Pose, xd_vel: tuple[float, float, float],
+                   person: PersonState) -> tuple[float, float]:
+        """Step back beside a person who steps back: a companion beside someone who steps
+        back steps back too (only from beside them, see ``_beside``: reversing from ahead
+        or behind is no step beside anyone, and brought VSM's robot close to a person
+        walking to and fro). The safety limiter caps it for what is behind. The robot, which otherwise never reverses beside a person
+        (``limits.v_min`` 0), backs along its heading at the desired pose's speed plus
+        K_pv times the error along it, down to ``give_way.reverse_speed``, and holds the
+        person's heading; the same for every method. Without it the robot held its place
+        (or, seeing a walk the other way, changed sides twice) and was out of the band
+        for most of a 1 m step back. ``stepping_back`` says when: a velocity within
+        BACK_CONE of straight behind the person's heading, so only a source that gives
+        the body's orientation (or the true state) shows one; a position-only heading
+        turns to the way they walk."""
+        p = self.cfg.inner
+        e_x = to_body(xd.x - robot.x, xd.y - robot.y, robot.th)[0]
+        v = xd_vel[0] * math.cos(robot.th) + xd_vel[1] * math.sin(robot.th) + p.kpv * e_x
+        return v, p.kpth * wrap(person.th - robot.th)
 
     def _update_side(self, t: float, robot: Pose, person: PersonState) -> None:
         """The turn-about and crossing side rules (the blocked-side rule and tandem are
@@ -275,9 +323,8 @@ class AccompanyController:
         the command); keeping it continuous kept it where the turn had swung it, on the
         old side, and the robot drove through the person to get there.
         """
-        cfg = self.cfg
         rho, alpha, beta = zeta(robot, person)
-        if abs(rho - cfg.rho_d) <= ENGAGED_RHO and abs(wrap(alpha - alpha_desired(self.side))) <= ENGAGED_ALPHA:
+        if self._beside(rho, alpha):
             self.engaged, self._side_heading = True, person.th
             return
         if not self.engaged or self.formation.forced:  # a forced formation is the formation rule's

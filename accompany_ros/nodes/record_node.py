@@ -9,11 +9,10 @@ Crash safety: the MCAP writer keeps the open chunk in memory; a steady-clock tim
 and flushes it every ``flush_period`` so a SIGKILL loses at most that much. (A killed bag
 has no summary or metadata.yaml; ``accompany bag repair`` restores them.)
 
-Throughput: rclpy's C++ EventsExecutor dispatches a message in about half the time of the
-Python SingleThreadedExecutor (~100 against ~230 us per message with the write, on a
-2-core box); at ten times the demo's rates under a 2-process CPU hog the Python executor
-fell over a second behind and lost about a fifth of each 1 kHz stream in the subscription
-queue. That executor logs an exception raised in a callback as FATAL, so the callbacks here
+Throughput: rclpy's C++ EventsExecutor dispatches a message in well under half the time
+of the Python SingleThreadedExecutor, with which a loaded box fell behind at ten times the
+demo's rates and lost messages in the subscription queue (``accompany bench record``,
+docs/results.md). That executor logs an exception raised in a callback as FATAL, so the callbacks here
 never raise: the end of ``--duration`` and a failed write set ``stop``, a stop signal sets
 ``stop_requested``, and the loop ends on either.
 

@@ -73,9 +73,9 @@ PATH_SWITCH_HEADING = 0.5
 #: the person steps back (walks backwards, facing their way) when their velocity points
 #: within this of straight behind them, rad ...
 BACK_CONE = math.pi / 4.0
-#: ... at least at this speed, m/s (inner_loop.HOLD_SPEED: slower is standing) and turning
-#: at most this fast, rad/s (a heading that turns fast is a turn-about under way: a walk
-#: the other way, not a step back)
+#: ... at least at inner_loop.HOLD_SPEED (slower is standing), with a heading that turns
+#: at most this fast, rad/s (one that turns fast is a turn-about under way: a walk the
+#: other way, not a step back)
 BACK_TURN = 0.5
 #: the robot steps back with them while it faces within this of their way, rad
 BACK_FACING = 0.5
@@ -271,17 +271,17 @@ class AccompanyController:
     def _step_back(self, robot: Pose, xd: Pose, xd_vel: tuple[float, float, float],
                    person: PersonState) -> tuple[float, float]:
         """Step back beside a person who steps back: a companion beside someone who steps
-        back steps back too (only from beside them, see ``_beside``: reversing from ahead
-        or behind is no step beside anyone, and brought VSM's robot close to a person
-        walking to and fro). The safety limiter caps it for what is behind. The robot, which otherwise never reverses beside a person
+        back steps back too. The robot, which otherwise never reverses beside a person
         (``limits.v_min`` 0), backs along its heading at the desired pose's speed plus
         K_pv times the error along it, down to ``give_way.reverse_speed``, and holds the
-        person's heading; the same for every method. Without it the robot held its place
-        (or, seeing a walk the other way, changed sides twice) and was out of the band
-        for most of a 1 m step back. ``stepping_back`` says when: a velocity within
-        BACK_CONE of straight behind the person's heading, so only a source that gives
-        the body's orientation (or the true state) shows one; a position-only heading
-        turns to the way they walk."""
+        person's heading; the same for every method, and the safety limiter caps it for
+        what is behind. Only from beside them (``_beside``): reversing from ahead or
+        behind is no step beside anyone, and brought VSM's robot close to a person walking
+        to and fro. Without it the robot held its place (or, seeing a walk the other way,
+        changed sides twice) and was out of the band for most of a 1 m step back.
+        ``stepping_back`` says when: a velocity within BACK_CONE of straight behind the
+        person's heading, so only a source that gives the body's orientation (or the true
+        state) shows one; a position-only heading turns to the way they walk."""
         p = self.cfg.inner
         e_x = to_body(xd.x - robot.x, xd.y - robot.y, robot.th)[0]
         v = xd_vel[0] * math.cos(robot.th) + xd_vel[1] * math.sin(robot.th) + p.kpv * e_x

@@ -17,7 +17,7 @@ import pytest
 
 from accompany_ros.bench import record_load
 from accompany_ros.bench.graph import pick_domain
-from accompany_ros.bench.record_load import recorded
+from accompany_ros.bench.record_load import recorded, start_load_pub, start_record
 from accompany_ros.evaluate.repair import repair
 
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph
@@ -33,22 +33,11 @@ def _env(offset: int) -> dict[str, str]:
             "ROS_DOMAIN_ID": str(101 + (os.getpid() * 3 + offset) % 90)}
 
 
-def _record(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([str(BIN / "record"), "--output", str(bag), "--cmd-vel-twist"], env=env, stdout=log.open("wb"),
-                            stderr=subprocess.STDOUT)
-
-
-def _publisher(env: dict[str, str], log: Path, duration: float, factor: float) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "accompany_ros.bench.load_pub", "--factor", str(factor),
-                             "--duration", str(duration), "--log", str(log)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
 def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
     env = _env(0)
     bag = tmp_path / "bag"
-    rec = _record(bag, env, tmp_path / "record.log")
-    pub = _publisher(env, tmp_path / "pub.json", duration=6.0, factor=1.0)
+    rec = start_record(bag, env, tmp_path / "record.log")
+    pub = start_load_pub(env, tmp_path / "pub.json", duration=6.0, factor=1.0)
     started = tmp_path / "pub.json.started"
     end = time.monotonic() + 30.0
     while not started.exists() and time.monotonic() < end:  # discovery is slow on a loaded machine
@@ -103,7 +92,7 @@ def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
 def test_duration_ends_the_recording_with_a_complete_bag(tmp_path: Path) -> None:
     env = _env(3)
     bag = tmp_path / "bag"
-    pub = _publisher(env, tmp_path / "pub.json", duration=30.0, factor=1.0)
+    pub = start_load_pub(env, tmp_path / "pub.json", duration=30.0, factor=1.0)
     r = subprocess.run([str(BIN / "record"), "--output", str(bag), "--cmd-vel-twist", "--duration", "3"], env=env,
                        capture_output=True, text=True, timeout=60)
     pub.terminate()

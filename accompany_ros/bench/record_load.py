@@ -56,6 +56,21 @@ def recorded(bag: Path) -> dict[str, set[int]]:
     return out
 
 
+def start_record(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    """A ``record`` process of the demo's topics (``/cmd_vel`` a plain Twist, as load_pub sends it)."""
+    return subprocess.Popen([str(bin_dir() / "record"), "--output", str(bag), "--cmd-vel-twist"], env=env,
+                            stdout=log.open("wb"), stderr=subprocess.STDOUT)
+
+
+def start_load_pub(env: dict[str, str], log: Path, duration: float, factor: float,
+                   errors: Path | None = None) -> subprocess.Popen[bytes]:
+    """load_pub at ``factor`` times the demo's rates for ``duration`` s; counts and marks
+    go to ``log``, its stderr to ``errors`` (default: discarded)."""
+    return subprocess.Popen([sys.executable, "-m", "accompany_ros.bench.load_pub", "--factor", str(factor),
+                             "--duration", str(duration), "--log", str(log)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=errors.open("wb") if errors is not None else subprocess.DEVNULL)
+
+
 def measure(factor: float, duration: float, out: Path, domain: int) -> dict[str, Any]:
     """One recorder against load_pub at ``factor`` times the demo's rates (see the module docstring)."""
     from accompany_ros.nodes.record_node import BEST_EFFORT_TOPICS
@@ -64,11 +79,8 @@ def measure(factor: float, duration: float, out: Path, domain: int) -> dict[str,
     out.mkdir(parents=True, exist_ok=True)
     bag, log = out / "bag", out / "pub.json"
     started = Path(str(log) + ".started")
-    rec = subprocess.Popen([str(bin_dir() / "record"), "--output", str(bag), "--cmd-vel-twist"], env=env,
-                           stdout=(out / "record.log").open("wb"), stderr=subprocess.STDOUT)
-    pub = subprocess.Popen([sys.executable, "-m", "accompany_ros.bench.load_pub", "--factor", str(factor),
-                            "--duration", str(duration), "--log", str(log)], env=env,
-                           stdout=subprocess.DEVNULL, stderr=(out / "pub.log").open("wb"))
+    rec = start_record(bag, env, out / "record.log")
+    pub = start_load_pub(env, log, duration, factor, out / "pub.log")
     try:
         end = time.monotonic() + PUBLISHER_TIMEOUT
         while not started.exists() and pub.poll() is None and time.monotonic() < end:

@@ -182,6 +182,27 @@ def test_a_robot_past_a_standing_target_holds_or_turns_on_the_spot_never_loops()
     assert out.v > 0.5 and abs(out.w) < 0.1, out
 
 
+def test_a_robot_ahead_of_a_walking_reference_waits_facing_the_persons_way() -> None:
+    """A reference 0.8 m behind the robot walks up to it at 1.2 m/s (where a robot lands
+    after it made way or changed sides), the robot facing 1 rad off the person's way:
+    it turns toward their heading while it waits, never away round to the point
+    behind, and is on its reference within 2 s. The PD alone turned it further away
+    first, and was not."""
+    loop = InnerLoop(InnerLoopParams())
+    x, y, th, v, dt = 0.0, 0.0, -1.0, 0.0, 0.01
+    headings, errs = [], []
+    for i in range(400):
+        ref = Pose(-0.8 + 1.2 * i * dt, 0.4, 0.0)
+        out = loop.step(dt, Pose(x, y, th), ref, (1.2, 0.0, 0.0), False, 0.0)
+        v = min(max(out.v, 0.0, v - 2.0 * dt), 2.0, v + 2.0 * dt)  # the limiter's a_max 2 m/s^2
+        w = min(max(out.w, -2.0), 2.0)
+        x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+        headings.append(th)
+        errs.append(math.hypot(ref.x - x, ref.y - y))
+    assert min(headings) >= -1.0 - 0.02  # never turned away from the person's way
+    assert max(errs[200:]) < 0.1
+
+
 def test_standing_reference_hold_box_then_turn_drive_turn_without_overshoot() -> None:
     """A standing person's reference: held within HOLD_ACROSS across its heading (the
     rho error), gone to beyond it: turn on the spot, drive straight at most STAND_SPEED

@@ -220,7 +220,7 @@ class AccompanyController:
                 self.admittance.confine(xd, xd_vel, (person.x, person.y, person.vx, person.vy), r_max)
             ref, ref_vel = self.admittance.step(dt, (person.x, person.y), xd, xd_vel)
             force = self.admittance.force
-            out = self.inner.step(dt, robot, ref, ref_vel, standing)
+            out = self.inner.step(dt, robot, ref, ref_vel, standing, xd.th)
             v0, w0, sigma = out.v, out.w, out.sigma_active
         elif cfg.method == "pid":
             ref_vel = xd_vel

@@ -38,6 +38,15 @@ few per cent of overshoot. With a weak K_dw the loop rings (zeta near 0.1 outsid
 gate) and every lateral disturbance is a radial swing about rho_d that crosses the
 comfort band's edges.
 
+A walking reference behind the robot (e_x < -psi) that walks up to it (its velocity has
+a component toward the robot) is waited for, not turned to: where the PD would turn the
+robot, more than FACE_TOL off the person's heading, further away from it (toward a point
+behind it, which a robot that may not reverse reaches only by a turn about), it turns to
+that heading at K_pth instead and lets the reference come. This is where a robot lands after it makes way or
+changes sides: ahead of its reference, or of an admittance reference restarted at the
+robot; the PD's turn toward the point behind swung it off the person's way, stopped,
+and it then turned back while the person walked on (docs/tuning.md).
+
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
 pure PD needs to keep walking pace; it is part of the shared inner loop, so the
@@ -96,13 +105,15 @@ class InnerLoop:
         self._going = False  # driving to a standing reference (see the module docstring)
 
     def step(self, dt: float, robot: Pose, ref: Pose, ref_vel: tuple[float, float, float],
-             standing: bool | None = None) -> InnerOutput:
+             standing: bool | None = None, heading: float | None = None) -> InnerOutput:
         """One step toward ``ref`` moving at ``ref_vel``. ``standing`` says whether the
         person stands (default: the reference's own speed below HOLD_SPEED). The
         controller passes the person's own speed: a filtered reference (admittance)
         starts at the robot's velocity, and the slot on the inside of a turn nearly
         stands still while the person walks, so the target's speed says nothing about
-        whether the person stands."""
+        whether the person stands. ``heading`` is the person's way (the desired pose's
+        heading; default: the reference's), which a robot ahead of a walking reference
+        turns to while it waits for it (see the module docstring)."""
         p = self.p
         e_x, e_y = to_body(ref.x - robot.x, ref.y - robot.y, robot.th)
         if self._prev is None or dt <= 0.0:
@@ -125,6 +136,10 @@ class InnerLoop:
         if standing:
             return self._standing(robot, ref, e_x, e_y, sigma_on)
         self._going = False
+        turn = wrap((ref.th if heading is None else heading) - robot.th)
+        if e_x < -p.psi and abs(turn) > FACE_TOL and w * turn < 0.0 and self.heading_compensation \
+                and ref_vel[0] * (robot.x - ref.x) + ref_vel[1] * (robot.y - ref.y) > 0.0:
+            w = p.kpth * turn  # behind the robot and walking up to it: wait facing the person's way
         if p.feedforward:
             v += ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
             w += ref_vel[2]

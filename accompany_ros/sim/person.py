@@ -225,8 +225,9 @@ class TrackWalk:
         MAX_TURN_RATE, as a body does: the raw direction stepped by nearly pi in one
         control step where a person reversed or restarted. Before the first walk: the
         first walking direction."""
-        pos = np.array([self._motion(float(t))[0] for t in ts])
-        vel = np.array([self._motion(float(t))[1] for t in ts])
+        motion = [self._motion(float(t)) for t in ts]
+        pos = np.array([m[0] for m in motion])
+        vel = np.array([m[1] for m in motion])
         speed = np.hypot(vel[:, 0], vel[:, 1])
         # the direction of the path over +-HALF_CHORD about the person: the 2.5 Hz
         # annotations wobble the spline's tangent within half a second at walking

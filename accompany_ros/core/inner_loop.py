@@ -42,10 +42,11 @@ A walking reference behind the robot (e_x < -psi) that walks up to it (its veloc
 a component toward the robot) is waited for, not turned to: where the PD would turn the
 robot, more than FACE_TOL off the person's heading, further away from it (toward a point
 behind it, which a robot that may not reverse reaches only by a turn about), it turns to
-that heading at K_pth instead and lets the reference come. This is where a robot lands after it makes way or
-changes sides: ahead of its reference, or of an admittance reference restarted at the
-robot; the PD's turn toward the point behind swung it off the person's way, stopped,
-and it then turned back while the person walked on (docs/tuning.md).
+that heading at K_pth instead and lets the reference come. A robot lands there after it
+makes way or changes sides: ahead of its reference, or of an admittance reference
+restarted at the robot. The PD's turn toward the point behind swung it off the person's
+way until it stood still, and it then turned back while the person walked on
+(docs/tuning.md).
 
 The optional feed-forward adds the reference's own velocity (its projection on the
 robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a

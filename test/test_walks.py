@@ -251,6 +251,8 @@ def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
         assert set(s["e_rms_median"]) == {"rho", "alpha", "beta"} and set(s["v_rms_median"]) == {"v", "w"}
         assert s["min_person_distance"] > 0.0
         assert sum(s["t_uc_by_situation"].values()) == pytest.approx(s["t_uc_sum"], abs=1e-9)
+        assert 0.0 <= s["t_uc_far"] <= s["t_uc_sum"] + 1e-9 and s["far_excess_median"] >= 0.0
+    assert all(r["max_person_distance"] >= r["min_person_distance"] for r in res["runs"])
 
 
 def test_table3_reports_the_steady_reduction() -> None:
@@ -287,3 +289,21 @@ def test_out_of_band_time_is_split_by_what_the_person_does() -> None:
     parts = walks.situations(tr)
     assert parts == pytest.approx({"approach": 1.0, "standing": 1.0, "turning": 1.0, "walking": 1.0}, abs=0.02)
     assert sum(parts.values()) == pytest.approx(tr.metrics().t_uc, abs=1e-9)
+
+
+def test_too_far_counts_lagging_not_intruding() -> None:
+    """A robot 1 m beside a walking person, drifting out to 1.35 m for 1 s and in to
+    0.5 m for 0.5 s: the second is too far, the half second is not, and the farthest
+    distance after the first entry into the band is 1.35 m."""
+    t = np.arange(0.0, 20.0, 0.01)
+    person = _person_path(t, np.ones(len(t)), np.zeros(len(t)))
+    rho = np.full(len(t), 1.0)
+    rho[t < 1.0] = 2.0  # the approach: not counted
+    rho[(t >= 5.0) & (t < 6.0)] = 1.35
+    rho[(t >= 10.0) & (t < 10.5)] = 0.5
+    robot = np.column_stack([person[:, 0], person[:, 1] + rho, np.zeros(len(t))])
+    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    t_far, farthest = walks.too_far(tr)
+    assert t_far == pytest.approx(1.0, abs=0.02)
+    assert tr.metrics().t_uc == pytest.approx(1.5, abs=0.02)
+    assert farthest == pytest.approx(1.35)

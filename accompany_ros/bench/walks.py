@@ -14,7 +14,10 @@ Per method: the fraction of runs with T_uc 0, summed T_uc, the closest approach 
 person over all runs, the medians of the per-run E_RMS and V_RMS, the worst runs
 (most T_uc, then closest approach) named by file, track and side, and where the summed
 T_uc comes from (:func:`situations`: the approach, a standing person, a turning person,
-or plain walking), so that a change to the controller shows which situation it helped.
+or plain walking), so that a change to the controller shows which situation it helped,
+and how much of it the robot spent too far from the person (:func:`too_far`: lagging
+beyond the band's 1.2 m, not intruding within 0.6 m), with the median of how far beyond
+1.2 m the runs that lagged got.
 """
 
 from __future__ import annotations
@@ -87,6 +90,23 @@ def track_scenario(path: Path, track_id: int, side: str) -> Scenario:
         "robot": {"start_relative": [0.0, offset, 0.0]}})
 
 
+def _out_of_band(tr: Trajectory) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """The tracking errors, rho, and the first sample in the band (T_uc counts from it;
+    len(rho) if the robot never got there)."""
+    err = errors(tr.robot, tr.person, tr.sides, tr.rho_d)
+    rho = err[:, 0] + tr.rho_d
+    inside = (rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])
+    return err, rho, int(np.argmax(inside)) if inside.any() else len(rho)
+
+
+def too_far(tr: Trajectory) -> tuple[float, float]:
+    """The part of T_uc with the robot beyond the band (rho > 1.2 m: lagging, not
+    intruding), and the farthest it got from the person once in the band (m; 0 if never)."""
+    _, rho, first = _out_of_band(tr)
+    far = (rho > COMFORT_BAND[1]) & (np.arange(len(rho)) >= first)
+    return float(np.sum(sample_dt(tr.t)[far])), float(np.max(rho[first:])) if first < len(rho) else 0.0
+
+
 def situations(tr: Trajectory) -> dict[str, float]:
     """T_uc split by what the person was doing at each out-of-band sample, first match:
     ``approach`` before the robot first reached its place (REACHED), ``standing`` with
@@ -94,14 +114,9 @@ def situations(tr: Trajectory) -> dict[str, float]:
     walk-off after it), ``turning`` with their walking direction turned by more than
     TURN_ANGLE over the last TURN_WINDOW, else ``walking``. Samples count from the first
     entry into the band, as T_uc does; the parts sum to T_uc."""
-    t, rho_d = tr.t, tr.rho_d
-    err = errors(tr.robot, tr.person, tr.sides, rho_d)
-    rho = err[:, 0] + rho_d
-    inside = (rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])
-    out = np.zeros(len(t), dtype=bool)
-    if inside.any():
-        out[int(np.argmax(inside)):] = True
-    out &= ~inside
+    t = tr.t
+    err, rho, first = _out_of_band(tr)
+    out = ~((rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])) & (np.arange(len(t)) >= first)
     reached = (np.abs(err[:, 0]) <= REACHED[0]) & (np.abs(err[:, 1]) <= REACHED[1])
     approach = np.arange(len(t)) < (int(np.argmax(reached)) if reached.any() else len(t))
 
@@ -129,19 +144,24 @@ def _job(job: tuple[str, int, str, str, ControllerConfig, str]) -> dict[str, Any
     sc = track_scenario(Path(path), tid, side)
     tr = run_sensing(sc, dataclasses.replace(cfg, method=method), sensing)
     m = tr.metrics()
+    t_far, farthest = too_far(tr)
     return {"file": Path(path).name, "track": tid, "side": side, "method": method, "duration_s": m.duration_s,
             "t_uc": m.t_uc, "min_person_distance": m.min_person_distance, "e_rms": m.e_rms, "v_rms": m.v_rms,
-            "converged": m.converged, "t_uc_by_situation": situations(tr)}
+            "converged": m.converged, "t_uc_by_situation": situations(tr), "t_uc_far": t_far,
+            "max_person_distance": farthest}
 
 
 def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     t_uc = np.array([r["t_uc"] for r in runs])
     worst = sorted(runs, key=lambda r: (-r["t_uc"], r["min_person_distance"]))[:WORST]
+    far = [r["max_person_distance"] - COMFORT_BAND[1] for r in runs if r["t_uc_far"] > 0.0]
     return {
         "runs": len(runs),
         "t_uc_zero_frac": float(np.mean(t_uc == 0.0)),
         "t_uc_sum": float(np.sum(t_uc)),
         "t_uc_by_situation": {k: float(sum(r["t_uc_by_situation"][k] for r in runs)) for k in SITUATIONS},
+        "t_uc_far": float(sum(r["t_uc_far"] for r in runs)),
+        "far_excess_median": float(np.median(far)) if far else 0.0,
         "min_person_distance": float(min(r["min_person_distance"] for r in runs)),
         "closer_than_intimate": int(sum(r["min_person_distance"] < INTIMATE for r in runs)),
         "e_rms_median": {k: float(np.median([r["e_rms"][k] for r in runs])) for k in ("rho", "alpha", "beta")},
@@ -172,6 +192,8 @@ def format_walks(res: dict[str, Any]) -> str:
         ("runs with T_uc 0", lambda s: f"{s['t_uc_zero_frac']:.1%}"),
         ("summed T_uc (s)", lambda s: f"{s['t_uc_sum']:.1f}"),
         *((f"  T_uc {k} (s)", lambda s, k=k: f"{s['t_uc_by_situation'][k]:.1f}") for k in SITUATIONS),
+        ("  T_uc too far (s)", lambda s: f"{s['t_uc_far']:.1f}"),
+        ("  too far: median peak (m)", lambda s: f"+{s['far_excess_median']:.2f}"),
         ("closest approach (m)", lambda s: f"{s['min_person_distance']:.2f}"),
         (f"runs closer than {INTIMATE} m", lambda s: f"{s['closer_than_intimate']}"),
         ("E_RMS rho median (m)", lambda s: f"{s['e_rms_median']['rho']:.3f}"),

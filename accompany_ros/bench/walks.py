@@ -90,21 +90,21 @@ def track_scenario(path: Path, track_id: int, side: str) -> Scenario:
         "robot": {"start_relative": [0.0, offset, 0.0]}})
 
 
-def _out_of_band(tr: Trajectory) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-    """The tracking errors, rho, and the first sample in the band (T_uc counts from it;
-    len(rho) if the robot never got there)."""
+def _counted(tr: Trajectory) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """The tracking errors, rho, and the samples T_uc counts from: the first entry into
+    the band on (none if the robot never got there)."""
     err = errors(tr.robot, tr.person, tr.sides, tr.rho_d)
     rho = err[:, 0] + tr.rho_d
     inside = (rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])
-    return err, rho, int(np.argmax(inside)) if inside.any() else len(rho)
+    return err, rho, np.cumsum(inside) > 0
 
 
 def too_far(tr: Trajectory) -> tuple[float, float]:
     """The part of T_uc with the robot beyond the band (rho > 1.2 m: lagging, not
     intruding), and the farthest it got from the person once in the band (m; 0 if never)."""
-    _, rho, first = _out_of_band(tr)
-    far = (rho > COMFORT_BAND[1]) & (np.arange(len(rho)) >= first)
-    return float(np.sum(sample_dt(tr.t)[far])), float(np.max(rho[first:])) if first < len(rho) else 0.0
+    _, rho, since = _counted(tr)
+    far = since & (rho > COMFORT_BAND[1])
+    return float(np.sum(sample_dt(tr.t)[far])), float(np.max(rho[since])) if since.any() else 0.0
 
 
 def situations(tr: Trajectory) -> dict[str, float]:
@@ -115,8 +115,8 @@ def situations(tr: Trajectory) -> dict[str, float]:
     TURN_ANGLE over the last TURN_WINDOW, else ``walking``. Samples count from the first
     entry into the band, as T_uc does; the parts sum to T_uc."""
     t = tr.t
-    err, rho, first = _out_of_band(tr)
-    out = ~((rho >= COMFORT_BAND[0]) & (rho <= COMFORT_BAND[1])) & (np.arange(len(t)) >= first)
+    err, rho, since = _counted(tr)
+    out = since & ((rho < COMFORT_BAND[0]) | (rho > COMFORT_BAND[1]))
     reached = (np.abs(err[:, 0]) <= REACHED[0]) & (np.abs(err[:, 1]) <= REACHED[1])
     approach = np.arange(len(t)) < (int(np.argmax(reached)) if reached.any() else len(t))
 

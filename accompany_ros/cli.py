@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from accompany_ros.core.errors import AccompanyError
 
@@ -82,16 +83,24 @@ def _latency(args: argparse.Namespace) -> int:
     return int(bench_latency.run_latency(args))
 
 
-def _rules(args: argparse.Namespace) -> int:
-    import json
-
+def rule_rows() -> list[dict[str, Any]]:
+    """Every rule of core/behaviour.py with its switch's shipped default (the controller's
+    and the estimator's parameters)."""
     from accompany_ros.core import behaviour
     from accompany_ros.core.params import ControllerConfig, specs
     from accompany_ros.runtime.estimator import EstimatorParams
 
     defaults = {s.name: s.default for s in specs(ControllerConfig)}
     defaults.update({s.name: s.default for s in specs(EstimatorParams, "estimator.")})
-    rows = behaviour.describe(defaults)
+    return behaviour.describe(defaults)
+
+
+def _rules(args: argparse.Namespace) -> int:
+    import json
+
+    from accompany_ros.core import behaviour
+
+    rows = rule_rows()
     print(json.dumps(rows, indent=1) if args.json else
           behaviour.markdown_rules(rows) if args.markdown else behaviour.format_rules(rows))
     return 0

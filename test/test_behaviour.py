@@ -87,7 +87,7 @@ WHERE: dict[str, tuple[Any, str]] = {
     "step_back": (lambda: _script("step_back"), "truth"),
 }
 #: rules that are off in the shipped configuration (measured, kept behind their switch)
-OFF_BY_DEFAULT = {"anticipate"}
+OFF_BY_DEFAULT: set[str] = set()
 #: the estimator's rules act on a real walk seen through VICON with 3 cm of noise
 ESTIMATOR_RULES = [r.name for r in RULES if r.stage == "estimator"]
 
@@ -121,12 +121,8 @@ def test_every_rule_is_listed_with_its_switch_in_the_shipped_config() -> None:
 
 
 def test_docs_carry_the_rules_table_as_the_command_prints_it() -> None:
-    from accompany_ros.core.params import specs
-
-    defaults = {s.name: s.default for s in specs(ControllerConfig)}
-    defaults.update({s.name: s.default for s in specs(EstimatorParams, "estimator.")})
     doc = (PKG.parent / "docs" / "behaviour.md").read_text()
-    assert behaviour.markdown_rules(behaviour.describe(defaults)) in doc, "regenerate: accompany rules --markdown"
+    assert behaviour.markdown_rules(cli.rule_rows()) in doc, "regenerate: accompany rules --markdown"
 
 
 def test_one_set_of_standing_and_walking_thresholds() -> None:

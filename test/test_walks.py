@@ -195,18 +195,24 @@ def test_stop_and_go_five_times(sensing: str) -> None:
 FAST_WALK: list[list[Any]] = [["walk", 4.0, 1.0], ["walk", 8.0, 2.5], ["walk", 10.0, 1.0]]
 
 
-def _outpaced_time(log: Any, v_max: float, rho_d: float) -> float:
-    """The kinematic lower bound on the out-of-band time of a robot that was beside the
-    person (at its slot) when they became faster than it: at best it drives at v_max
-    on the slot's line, so it falls behind by D(t) = integral of (v_person - v_max)^+
-    (caught up at v_max - v_person once the person is slower), and it is out of the band
-    while D exceeds the band's reach behind the slot, sqrt(1.2^2 - rho_d^2)."""
+def _outpaced_time(log: Any, v_max: float, on_its_line: bool) -> float:
+    """Kinematic bounds on the out-of-band time of a robot beside a person who walks
+    straight along x and becomes faster than it. From where it was when that began (s0
+    along the walk, ahead of them if positive, d across), at best it drives at v_max
+    along the walk, so it falls back by D(t) = integral of (v_person - v_max)^+ (caught
+    up at v_max - v_person once the person is slower). Out of the band once D - s0
+    exceeds the band's reach: on its own line (``on_its_line``), sqrt(1.2^2 - d^2), the
+    time of a robot that keeps its side; moving across (into the person's trail) the
+    reach grows to at most 1.2 m, a lower bound no robot beats."""
     dt = np.diff(log.t, append=log.t[-1])
     speed = np.hypot(*np.gradient(log.person[:, :2], log.t, axis=0).T)
+    i0 = int(np.argmax(speed > v_max))
+    s0, d = log.robot[i0, :2] - log.person[i0, :2]
     gap = np.zeros(len(speed))
     for i in range(1, len(speed)):
         gap[i] = max(gap[i - 1] + (speed[i - 1] - v_max) * dt[i - 1], 0.0)
-    return float(np.sum(dt[gap > math.sqrt(COMFORT_BAND[1] ** 2 - rho_d**2)]))
+    reach = math.sqrt(COMFORT_BAND[1] ** 2 - d**2) if on_its_line else COMFORT_BAND[1]
+    return float(np.sum(dt[gap - s0 > reach]))
 
 
 @pytest.mark.parametrize("sensing", ["truth", "vicon", "amfitrack"])
@@ -216,15 +222,20 @@ def test_a_walker_faster_than_the_robot_is_out_of_band_only_as_long_as_physics_d
                              "robot": {"start_relative": [0.0, 1.0, 0.0]}})
     cfg = tables.default_config()
     log = run_sensing(sc, cfg, sensing, seed=1, sensor=SensorParams(noise=0.03))
-    bound = _outpaced_time(log, cfg.limits.v_max, cfg.rho_d)
-    assert bound > 5.0  # the walk does outpace the robot
     t_uc = log.metrics().t_uc
-    # the robot drives flat out behind them (sensing adds its latency to the bound) ...
-    assert bound <= t_uc <= bound + (0.25 if sensing == "truth" else 1.0)
+    assert _outpaced_time(log, cfg.limits.v_max, on_its_line=False) > 5.0  # the walk does outpace the robot
+    # the robot drives flat out behind them: no longer out than a robot keeping its line
+    # (sensing adds its latency; the anticipation's detour into the person's trail and
+    # back to the side costs up to 0.7 s more through VICON and AmfiTrack at 3 cm noise)
+    # and never shorter than physics allows
+    assert _outpaced_time(log, cfg.limits.v_max, on_its_line=False) <= t_uc
+    assert t_uc <= _outpaced_time(log, cfg.limits.v_max, on_its_line=True) + (0.25 if sensing == "truth" else 1.5)
     rho = _rho(log)
     out = np.flatnonzero((rho < COMFORT_BAND[0]) | (rho > COMFORT_BAND[1]))
     # ... out once, behind them, and after catching up it stays beside: no overshoot
-    assert np.all(np.diff(out) == 1)
+    # (one stretch, but for a graze of the band's edge, back in for under 0.1 s, on the way in)
+    gaps = np.flatnonzero(np.diff(out) > 1)
+    assert all(log.t[out[g + 1]] - log.t[out[g]] < 0.1 for g in gaps)
     assert np.min(rho) >= COMFORT_BAND[0] + 0.2
     assert _in_band_after(log, float(log.t[out[-1]]) + 0.01)
 
@@ -328,10 +339,11 @@ def test_too_far_counts_lagging_not_intruding() -> None:
 def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
     from accompany_ros.core.params import ParameterError
 
-    sets = tables.parse_sets(["rules.anticipate=true", "rho_d=1.1", "side=right"])
-    assert sets == {"rules.anticipate": True, "rho_d": 1.1, "side": "right"}
+    sets = tables.parse_sets(["rules.anticipate=false", "rho_d=1.1", "side=right"])
+    assert sets == {"rules.anticipate": False, "rho_d": 1.1, "side": "right"}
     cfg = tables.default_config(sets)
-    assert cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
+    assert not cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
+    assert tables.default_config().rules.anticipate  # shipped on
     assert cfg.admittance == tables.default_config().admittance  # the rest as shipped
     with pytest.raises(ParameterError):
         tables.default_config(tables.parse_sets(["rho_d=9"]))  # out of range

@@ -191,6 +191,7 @@ def add_faults_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jitter", type=float, default=0.0, help="standard deviation of the latency (s)")
     parser.add_argument("--noise", type=float, default=0.03, help="added Gaussian pose noise (m)")
     parser.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    tables.add_set_argument(parser)
     parser.set_defaults(func=run_faults)
 
 
@@ -202,7 +203,7 @@ def run_faults(args: argparse.Namespace) -> int:
     faults = Faults(args.dropout, args.latency, args.jitter, args.noise)
     workers = args.workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
-    res = sweep(tables.default_config(), faults, args.source, args.trials, args.seed, args.seeds, workers)
+    res = sweep(tables.configured(args), faults, args.source, args.trials, args.seed, args.seeds, workers)
     res = dataclasses.replace(res, elapsed_s=round(time.perf_counter() - t0, 1))
     print(json.dumps(res.to_dict()) if args.json else format_sweep(res) + f"\n({res.elapsed_s} s on {workers} workers)")
     return 0 if all(res.passed.values()) else 1

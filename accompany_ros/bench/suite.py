@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from accompany_ros.bench.tables import _pool_map, default_config
+from accompany_ros.bench.tables import _pool_map, add_set_argument, configured
 from accompany_ros.core.accompany import zeta_arrays
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.files import load_yaml
@@ -168,7 +168,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown suite scenario {unknown[0]!r} ({', '.join(SCENARIOS)})")
     t0 = time.perf_counter()
     workers = int(args.workers) if args.workers else (os.cpu_count() or 1)
-    res = suite(default_config(), args.seed, data, workers, names)
+    res = suite(configured(args), args.seed, data, workers, names)
     res["elapsed_s"] = time.perf_counter() - t0
     print(json.dumps(res) if args.json else _fmt(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
     return 0
@@ -180,4 +180,5 @@ def add_suite_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", help="folder with crowds_zara01.txt (UCY) for the crowd scenario")
     p.add_argument("--scenarios", help="comma-separated subset of the suite scenarios")
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    add_set_argument(p)
     p.set_defaults(func=cmd_suite)

@@ -86,10 +86,22 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
     for item in items or []:
         name, sep, raw = item.partition("=")
         if not sep or not name:
-            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=true")
+            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=false")
         low = raw.strip().lower()
         out[name] = True if low == "true" else False if low == "false" else _number_or_text(raw.strip())
     return out
+
+
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE`` (repeatable): a controller parameter on top of config/controller.yaml."""
+    parser.add_argument("--set", action="append", metavar="NAME=VALUE",
+                        help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=false "
+                             "(repeatable)")
+
+
+def configured(args: argparse.Namespace) -> ControllerConfig:
+    """The shipped defaults with the command's ``--set`` overrides."""
+    return default_config(parse_sets(getattr(args, "set", None)))
 
 
 def _number_or_text(raw: str) -> Any:
@@ -313,7 +325,7 @@ def _workers(args: argparse.Namespace) -> int:
 
 
 def cmd_table3(args: argparse.Namespace) -> int:
-    cfg = default_config()
+    cfg = configured(args)
     t0 = time.perf_counter()
     plain = table3(cfg, accel_limit=False, workers=_workers(args), paper=args.paper)
     limited = table3(cfg, accel_limit=True, workers=_workers(args), paper=args.paper)
@@ -339,7 +351,7 @@ def cmd_table4(args: argparse.Namespace) -> int:
     if args.tuned or args.literal or args.paper:  # the shipped rows, then the equally tuned / paper-literal ones (bench/tune.py)
         from accompany_ros.bench.tune import literal_rows, tuned_rows
 
-        cfg = default_config()
+        cfg = configured(args)
         rows = {m: dataclasses.replace(cfg, method="admittance", avoidance=m) for m in methods}
         if args.tuned:
             rows.update(tuned_rows(cfg, Path(args.tuned_file) if args.tuned_file else None))
@@ -347,7 +359,7 @@ def cmd_table4(args: argparse.Namespace) -> int:
             rows.update(literal_rows(cfg))
         if args.paper:
             rows.update({m.replace("_literal", "_paper"): paper_literal(c) for m, c in literal_rows(cfg).items()})
-    res = table4(default_config(), args.trials, args.seed, _workers(args),
+    res = table4(configured(args), args.trials, args.seed, _workers(args),
                  progress=not args.json and sys.stderr.isatty() or args.progress, methods=methods, rows=rows)
     res["elapsed_s"], res["compiled"] = time.perf_counter() - t0, accompany_ros.COMPILED
     print(json.dumps(res) if args.json else _fmt_table4(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores, "
@@ -389,6 +401,7 @@ def add_parsers(sub: Any) -> None:
     t3.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     t3.add_argument("--paper", action="store_true",
                     help="add the rows <method>_paper: every rule beyond the paper off (accompany rules)")
+    add_set_argument(t3)
     t3.set_defaults(func=cmd_table3)
     t4 = sub.add_parser("table4", help="Table 4: P_fail of BD, APF, VSM, BD2 avoidance")
     t4.add_argument("--trials", type=int, default=200)
@@ -406,6 +419,7 @@ def add_parsers(sub: Any) -> None:
     t4.add_argument("--paper", action="store_true",
                     help="add the rows bd_paper, apf_paper, vsm_paper: the literal rows with every rule beyond the"
                          " paper off (accompany rules)")
+    add_set_argument(t4)
     t4.set_defaults(func=cmd_table4)
 
 

@@ -267,9 +267,7 @@ def add_walks_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bound", action="store_true",
                         help="add the physical bound: the sampling MPC given the person's true future")
     parser.add_argument("--methods", help=f"comma-separated subset of {','.join(WALKS_METHODS)} (default: all)")
-    parser.add_argument("--set", action="append", metavar="NAME=VALUE",
-                        help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=true "
-                             "(repeatable)")
+    tables.add_set_argument(parser)
     parser.set_defaults(func=run_walks)
 
 
@@ -283,7 +281,7 @@ def run_walks(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else WALKS_METHODS
     if any(m not in WALKS_METHODS for m in methods):
         raise WalksError(f"--methods: each of {', '.join(WALKS_METHODS)}")
-    res = walks(files, tables.default_config(tables.parse_sets(args.set)), args.sensing, workers, methods, args.bound)
+    res = walks(files, tables.configured(args), args.sensing, workers, methods, args.bound)
     if args.set:
         res["set"] = args.set
     res["elapsed_s"] = round(time.perf_counter() - t0, 1)

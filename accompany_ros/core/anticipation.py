@@ -188,11 +188,13 @@ def _stack(rows: list[tuple[Any, Any, Any, Any]]
 
 def _rollout(robot: Pose, vel: tuple[float, float], cand_v: NDArray[np.float64], cand_w: NDArray[np.float64],
              px: NDArray[np.float64], py: NDArray[np.float64], pvx: NDArray[np.float64],
-             pvy: NDArray[np.float64], lim: LimitParams, rho_d: float
-             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+             pvy: NDArray[np.float64], lim: LimitParams, rho_d: float,
+             obstacles: NDArray[np.float64] | None = None, robot_radius: float = 0.0
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Cost (C, F): each candidate (held COMMIT s, then the recourse law) against each
-    future, and the closest it comes to the person in any future (C,). Positions and
-    headings are complex numbers (fewer array operations)."""
+    future; the closest it comes to the person in any future (C,); and its least clearance,
+    edge to edge, to the ``obstacles`` (rows x, y, r) in any future (C,; inf without).
+    Positions and headings are complex numbers (fewer array operations)."""
     c, f = len(cand_v), px.shape[0]
     k = px.shape[1]
     pz = px + 1j * py  # (F, K)
@@ -207,6 +209,10 @@ def _rollout(robot: Pose, vel: tuple[float, float], cand_v: NDArray[np.float64],
     dv_max, dw_max = lim.a_max * STEP, lim.dw_max * STEP
     v_lo, v_hi, w_hi = max(lim.v_min, 0.0), lim.v_max, lim.w_max
     rho = np.empty((k, c, f))
+    clear = np.full(c, math.inf)
+    if obstacles is not None and len(obstacles):
+        oz = obstacles[:, 0] + 1j * obstacles[:, 1]
+        edge = obstacles[:, 2] + robot_radius
     n_commit = int(round(COMMIT / STEP))
     for i in range(k):
         if i >= n_commit:
@@ -223,12 +229,14 @@ def _rollout(robot: Pose, vel: tuple[float, float], cand_v: NDArray[np.float64],
         h = h * np.exp(1j * STEP * w)
         z = z + (STEP * v) * h
         rho[i] = np.abs(z - pz[:, i])
+        if obstacles is not None and len(obstacles):
+            clear = np.minimum(clear, (np.abs(z[:, :, None] - oz) - edge).min(axis=(1, 2)))
     lo, hi = COMFORT_BAND
     cost = (np.maximum(rho - hi, 0.0) + NEAR_WEIGHT * np.maximum(lo - rho, 0.0) +
             CLOSE_WEIGHT * np.maximum(CLOSE - rho, 0.0)).sum(axis=0) * STEP
     if NOMINAL_WEIGHT > 0.0:  # off rho_d in the most likely future (the first: on, or staying)
         cost = cost + (NOMINAL_WEIGHT * STEP) * np.abs(rho[:, :, :1] - rho_d).sum(axis=0)
-    return cost, rho.min(axis=(0, 2))
+    return cost, rho.min(axis=(0, 2)), clear
 
 
 def closing_speed(robot: Pose, person: PersonState, v: float) -> float:
@@ -266,9 +274,11 @@ def guard_speed(robot: Pose, person: PersonState, v: float, c_max: float) -> flo
 class Anticipation:
     """The predictive shaper of the follower's command (module docstring)."""
 
-    def __init__(self, limits: LimitParams, rho_d: float) -> None:
+    def __init__(self, limits: LimitParams, rho_d: float, robot_radius: float = 0.0, clearance: float = 0.0) -> None:
         self.limits = limits
         self.rho_d = rho_d
+        self.robot_radius = robot_radius
+        self.clearance = clearance
         self.t_next = -math.inf
         self.choice: tuple[float, float] | None = None
 
@@ -277,7 +287,7 @@ class Anticipation:
         self.choice = None
 
     def __call__(self, t: float, robot: Pose, vel: tuple[float, float], person: PersonState, v: float,
-                 w: float) -> tuple[float, float] | None:
+                 w: float, obstacles: NDArray[np.float64] | None = None) -> tuple[float, float] | None:
         """The command to run instead of the follower's (v, w), or None to keep it."""
         if t < self.t_next:
             return self.choice
@@ -285,12 +295,15 @@ class Anticipation:
             self.t_next, self.choice = -math.inf, None
             return None
         self.t_next = t + PERIOD - 1e-9
-        self.choice = self.choose(robot, vel, person, v, w)
+        self.choice = self.choose(robot, vel, person, v, w, obstacles)
         return self.choice
 
     def choose(self, robot: Pose, vel: tuple[float, float], person: PersonState, v: float,
-               w: float) -> tuple[float, float] | None:
+               w: float, obstacles: NDArray[np.float64] | None = None) -> tuple[float, float] | None:
         lim = self.limits
+        if obstacles is not None and len(obstacles):  # those the robot can reach within the horizon
+            reach = np.hypot(obstacles[:, 0] - robot.x, obstacles[:, 1] - robot.y) - obstacles[:, 2]
+            obstacles = obstacles[reach < lim.v_max * HORIZON + self.robot_radius + self.clearance]
         v = min(max(v, max(lim.v_min, 0.0)), lim.v_max)
         w = min(max(w, -lim.w_max), lim.w_max)
         px, py, pvx, pvy = futures(person)
@@ -298,7 +311,7 @@ class Anticipation:
         own_ok = not CLOSING_GUARD or closing_speed(robot, person, v) <= c_max
         # the follower's command first: where it keeps every future within TOLERANCE of the
         # band, no candidate can beat it by more (costs are never negative)
-        own, _ = _rollout(robot, vel, np.array([v]), np.array([w]), px, py, pvx, pvy, lim, self.rho_d)
+        own, _, _ = _rollout(robot, vel, np.array([v]), np.array([w]), px, py, pvx, pvy, lim, self.rho_d)
         if own_ok and own.max() + MEAN_WEIGHT * own.mean() <= TOLERANCE:
             return None
         dv, dw = lim.a_max * WINDOW, lim.dw_max * WINDOW
@@ -309,10 +322,14 @@ class Anticipation:
             cands.append((guard_speed(robot, person, v, c_max), w))
         cand_v = np.array([c[0] for c in cands])
         cand_w = np.array([c[1] for c in cands])
-        cost, closest = _rollout(robot, vel, cand_v, cand_w, px, py, pvx, pvy, lim, self.rho_d)
+        cost, closest, clear = _rollout(robot, vel, cand_v, cand_w, px, py, pvx, pvy, lim, self.rho_d,
+                                        obstacles, self.robot_radius)
         score = cost.max(axis=1) + MEAN_WEIGHT * cost.mean(axis=1)
-        # never nearer the person than the follower's command in any future, within the band
+        # never nearer the person than the follower's command in any future, within the band;
+        # never nearer an obstacle than it, within the avoidance's reach (the avoidance term
+        # does not act on the shaped command, so a shaped command may not lead into its field)
         score[closest < min(closest[0], GUARD)] = math.inf
+        score[clear < min(clear[0], self.clearance)] = math.inf
         if CLOSING_GUARD:
             closing = np.array([closing_speed(robot, person, float(cv)) for cv in cand_v])
             ok = closing <= c_max + 1e-9

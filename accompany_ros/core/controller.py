@@ -102,6 +102,17 @@ def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) ->
     return v_ref + math.sqrt(2.0 * STAND_DECEL * max(e_x, 0.0))
 
 
+def influence(cfg: ControllerConfig) -> float:
+    """The avoidance's reach, edge to edge (m): BD's d_s, APF's d0, VSM's rest length; 0 without."""
+    if cfg.avoidance in ("bd", "bd2"):
+        return cfg.bd.d_s
+    if cfg.avoidance == "apf":
+        return cfg.apf.d0
+    if cfg.avoidance == "vsm":
+        return cfg.vsm_avoid.d_s
+    return 0.0
+
+
 @dataclasses.dataclass(frozen=True)
 class ControlOutput:
     """One control step: the command and what produced it (for markers and logs)."""
@@ -142,12 +153,13 @@ class AccompanyController:
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
         self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
         self.make_way = MakeWay(cfg.give_way, cfg.limits, cfg.intimate_radius, cfg.robot_radius)
-        self.anticipation = Anticipation(cfg.limits, cfg.rho_d)
+        self.anticipation = Anticipation(cfg.limits, cfg.rho_d, cfg.robot_radius, influence(cfg))
         # APF and VSM with a committed side: the side per obstacle is BD's rule (self.bd keeps it)
         self._committed = (cfg.avoidance == "apf" and cfg.apf.committed_side) or \
             (cfg.avoidance == "vsm" and cfg.vsm_avoid.committed_side)
         self.t_prev: float | None = None
-        self.engaged = False
+        self.engaged = False  # the robot has reached its side once
+        self.placed = False  # ... and is there again since the avoidance last acted
         self._side_heading = 0.0  # the person's walking direction when the robot was last on its side
         self._t_avoided = -math.inf  # the last time the avoidance term acted, s
         self._requested = False  # a side change asked at run time and not yet begun (request_side)
@@ -162,7 +174,7 @@ class AccompanyController:
         """Start over; the side is kept (the robot is still where it was), and it must
         be reached again before the side may change (see :meth:`_update_side`)."""
         self.t_prev = None
-        self.engaged = False
+        self.engaged = self.placed = False
         self.admittance.initialised = False
         self.inner.reset()
         self.limiter.prev = None
@@ -291,10 +303,10 @@ class AccompanyController:
                 v0 *= cfg.limits.w_max / abs(w0)
                 acted |= BIT["arc_cap"]
         # the person's plausible futures (core/anticipation.py): once the robot has reached its
-        # place (the approach is the follower's), not while an obstacle shapes the motion or
-        # the place is forced
-        if rules.anticipate and self.engaged and not first and dv == 0.0 and dw == 0.0 and not target.forced and not target.tandem:
-            shaped = self.anticipation(t, robot, robot_vel, person, v0, w0)
+        # place (the approach is the follower's, and so is the return after an avoidance), not
+        # while an obstacle shapes the motion or the place is forced
+        if rules.anticipate and self.placed and not first and dv == 0.0 and dw == 0.0 and not target.forced and not target.tandem:
+            shaped = self.anticipation(t, robot, robot_vel, person, v0, w0, obstacles)
             if shaped is not None:
                 v0, w0 = shaped
                 acted |= BIT["anticipate"]
@@ -323,6 +335,7 @@ class AccompanyController:
         avoiding = dv != 0.0 or dw != 0.0 or give_way is not None
         if avoiding:
             self._t_avoided = t
+            self.placed = False
         facts = (FACTS["forced"] if target.tandem or target.forced else 0) | \
             (FACTS["side_changed"] if changed else 0) | (FACTS["standing"] if standing else 0) | \
             (FACTS["engaged"] if self.engaged else 0)
@@ -402,7 +415,7 @@ class AccompanyController:
         """
         rho, alpha, beta = zeta(robot, person)
         if self._beside(rho, alpha):
-            self.engaged, self._side_heading = True, person.th
+            self.engaged, self.placed, self._side_heading = True, True, person.th
             return ""
         if not self.engaged or self.formation.forced:  # a forced formation is the formation rule's
             return ""

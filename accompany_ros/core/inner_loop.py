@@ -12,7 +12,7 @@ left":
 The derivatives are finite differences passed through a first-order low-pass with time
 constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 Hz).
 
-A standing reference (speed below HOLD_SPEED: a person who stands, shuffles or has just
+Rule ``hold_standing``: a standing reference (speed below HOLD_SPEED: a person who stands, shuffles or has just
 stopped) is not tracked by the PD: with no reverse allowed (v_min = 0) a PD arc to a
 target beside or behind the robot drives a loop round the person, and a target held
 at any distance parks the robot out of the comfort band while the person shuffles

@@ -15,10 +15,10 @@ $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $@
 
-# The control step's modules compiled with mypyc, in place (accompany_ros/_compiled.py).
+# The control step's modules compiled with mypyc, in place (accompany_ros/core/_compiled.py).
 # Same results, about twice as fast; where the build fails (no C compiler) the package
 # runs as plain Python, and a compiled module whose source changed never runs.
-COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py) accompany_ros/_compiled.py
+COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py)
 $(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
 	@find accompany_ros -name '*.so' -delete
 	@echo "compiling the control step with mypyc (log: $(VENV)/compile.log)"
@@ -46,5 +46,5 @@ bench: $(BIN)/.compiled
 	$(BIN)/accompany bench table4 --trials 200 --seed 1
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info accompany_ros/_compiled.json
+	rm -rf $(VENV) build install log *.egg-info accompany_ros/core/_compiled.json
 	find accompany_ros -name '*.so' -delete

@@ -8,9 +8,9 @@ from setuptools.command.build_ext import build_ext
 
 PACKAGE = "accompany_ros"
 ROOT = Path(__file__).resolve().parent
-# ACCOMPANY_COMPILE=1: the control step's modules built with mypyc (accompany_ros/_compiled.py);
+# ACCOMPANY_COMPILE=1: the control step's modules built with mypyc (accompany_ros/core/_compiled.py);
 # otherwise (pip, colcon) the package is plain Python
-COMPILED = runpy.run_path(str(ROOT / PACKAGE / "_compiled.py"))
+COMPILED = runpy.run_path(str(ROOT / PACKAGE / "core" / "_compiled.py"))
 EXT_MODULES = []
 if os.environ.get("ACCOMPANY_COMPILE") == "1":
     from mypyc.build import mypycify

@@ -10,9 +10,9 @@ rclpy besides ``bench``), ``bench`` (tables, sweeps, the process graph); ``evalu
 
 __version__ = "0.1.0"
 
-from accompany_ros._compiled import activate as _activate
+from accompany_ros.core._compiled import activate as _activate
 
-#: whether the control step runs the mypyc-compiled modules (``accompany_ros._compiled``)
+#: whether the control step runs the mypyc-compiled modules (``accompany_ros.core._compiled``)
 COMPILED = _activate()
 #: how the benches name what ran
 BUILD = "compiled" if COMPILED else "plain Python"

@@ -1,4 +1,4 @@
-"""The mypyc-compiled control step (accompany_ros/_compiled.py): it gives the plain-Python
+"""The mypyc-compiled control step (accompany_ros/core/_compiled.py): it gives the plain-Python
 results, and a build whose sources have changed never runs."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import accompany_ros
-from accompany_ros import _compiled
+from accompany_ros.core import _compiled
 
 PKG = Path(accompany_ros.__file__).resolve().parent
 needs_build = pytest.mark.skipif(not _compiled._built(), reason="no compiled build (make builds one)")
@@ -28,7 +28,7 @@ from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 log = run(Scenario.load_named("figure8_obstacles"), default_config())
 np.save(sys.argv[1], np.column_stack([log.t, log.robot, log.person, log.cmd]))
-files = {m: sys.modules[m].__file__ for m in accompany_ros._compiled.MODULES}
+files = {m: sys.modules[m].__file__ for m in accompany_ros.core._compiled.MODULES}
 print(json.dumps({"compiled": accompany_ros.COMPILED, "files": files}))
 """
 

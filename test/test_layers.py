@@ -23,11 +23,10 @@ ALLOWED = {
     "nodes": {"core", "runtime", "sim"},
     "bench": {"core", "runtime", "sim", "nodes", "evaluate"},
     "cli": {"core", "runtime", "sim", "nodes", "evaluate", "bench"},
-    "__init__": {"_compiled"},
-    "_compiled": set(),  # which modules run compiled: standard library only (setup.py reads it)
+    "__init__": {"core"},  # core/_compiled.py: which modules run compiled
 }
 ROS_LAYERS = {"nodes", "bench"}
-TOP_LEVEL = {"__init__.py", "cli.py", "__main__.py", "_compiled.py"}
+TOP_LEVEL = {"__init__.py", "cli.py", "__main__.py"}
 
 
 def _layer(path: Path) -> str:

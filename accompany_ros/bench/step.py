@@ -9,7 +9,7 @@ fresh :class:`InProcessRun`, so any number of steps can be sampled.
 
 ``real_time_factor`` = simulated time / timed wall time (the mean step against the
 control period ``1 / rate_hz``), on one core. ``compiled``: whether the step ran the
-mypyc-compiled modules (:mod:`accompany_ros._compiled`; ``make`` builds them).
+mypyc-compiled modules (:mod:`accompany_ros.core._compiled`; ``make`` builds them).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""mypyc's class markers (:mod:`accompany_ros._compiled`) without needing mypy_extensions
+"""mypyc's class markers (:mod:`accompany_ros.core._compiled`) without needing mypy_extensions
 at run time: mypyc reads them from the source; run as plain Python they do nothing.
 
 The step's stateful classes carry ``@mypyc_attr(serializable=True,

@@ -1,6 +1,6 @@
 """The obstacle geometry every avoidance term shares (rows, clearance, bearing, target
 shaping); :mod:`accompany_ros.core.avoidance` re-exports it. A module of its own, not the
-package's ``__init__``, so that it compiles (:mod:`accompany_ros._compiled`)."""
+package's ``__init__``, so that it compiles (:mod:`accompany_ros.core._compiled`)."""
 
 from __future__ import annotations
 

@@ -54,7 +54,8 @@ MODULES = (
 #: the mypyc group: one shared library for all of them
 GROUP = "accompany_ros._native"
 MANIFEST = "_compiled.json"
-PACKAGE_DIR = Path(__file__).resolve().parent
+#: the package folder (accompany_ros/), where the build puts its extension modules
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
 def source(module: str, root: Path = PACKAGE_DIR.parent) -> Path:
@@ -70,7 +71,7 @@ def hashes(root: Path = PACKAGE_DIR.parent) -> dict[str, str]:
 def write_manifest(root: Path) -> None:
     """Record what a build compiled (``setup.py`` calls this after building)."""
     data = {"cache_tag": sys.implementation.cache_tag, "sources": hashes(root)}
-    (root / "accompany_ros" / MANIFEST).write_text(json.dumps(data, indent=1) + "\n")
+    (root / "accompany_ros" / "core" / MANIFEST).write_text(json.dumps(data, indent=1) + "\n")
 
 
 def _built() -> bool:
@@ -81,7 +82,7 @@ def _built() -> bool:
 def fresh() -> bool:
     """Whether the manifest matches this interpreter and every source of the list."""
     try:
-        data = json.loads((PACKAGE_DIR / MANIFEST).read_text())
+        data = json.loads((PACKAGE_DIR / "core" / MANIFEST).read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and data.get("cache_tag") == sys.implementation.cache_tag \

@@ -17,11 +17,11 @@ import yaml
 from accompany_ros import cli
 from accompany_ros.bench import tables
 from accompany_ros.core import behaviour, motion
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.behaviour import BIT, FACTS, MODES, RULES, mode_of, paper_literal, without
 from accompany_ros.core.inner_loop import HOLD_SPEED
 from accompany_ros.core.params import ControllerConfig, GiveWayParams, RulesParams, config_dir, flatten
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline

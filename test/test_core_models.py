@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.metrics import compute, t_uncomfortable, trial_verdict
 from accompany_ros.core.params import BaseParams, ControllerConfig, ParameterError, build, config_dir, load_params_file
+from accompany_ros.core.types import Pose
 from accompany_ros.sim.base import DiffDriveBase, integrate_unicycle
 from accompany_ros.sim.person import PathWalk, TrackWalk, figure8_points
 from accompany_ros.sim.scenario import Scenario, ScenarioError

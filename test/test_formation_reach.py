@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from accompany_ros.core import formation as fm
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.params import FormationParams
+from accompany_ros.core.types import PersonState, Pose
 
 SCENES = 400
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.giveway import PERSON_MARGIN, GiveWay, closest_approach
 from accompany_ros.core.params import ControllerConfig, GiveWayParams
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario

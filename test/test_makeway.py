@@ -10,11 +10,11 @@ import math
 import numpy as np
 
 from accompany_ros.bench import tables
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import INTIMATE
 from accompany_ros.core.params import ControllerConfig, GiveWayParams, LimitParams
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.sim.runner import run
 

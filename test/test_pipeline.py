@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from accompany_ros.bench import tables
-from accompany_ros.core.accompany import Pose
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import State

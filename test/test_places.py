@@ -13,9 +13,10 @@ import pytest
 
 from accompany_ros.bench import suite
 from accompany_ros.core import formation as fm
-from accompany_ros.core.accompany import PersonState, Pose, zeta_arrays
+from accompany_ros.core.accompany import zeta_arrays
 from accompany_ros.core.metrics import compute
 from accompany_ros.core.params import ControllerConfig, FormationParams, config_dir
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.sim.pedestrians import SocialForceCrowd
 from accompany_ros.sim.places import Places

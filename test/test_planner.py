@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from accompany_ros.bench import tables
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors
 from accompany_ros.core.params import BaseParams, ParameterError, build
 from accompany_ros.core.planner import Planner, RobotState, constant_turn_future
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.sim.bound import run_bound
 from accompany_ros.sim.runner import run_sensing
 from accompany_ros.sim.scenario import Scenario

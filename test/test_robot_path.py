@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.params import BaseParams, ControllerConfig
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams

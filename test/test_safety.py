@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from accompany_ros.bench import tables
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.params import METHODS, LimitParams
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams, stopping_speed
 from accompany_ros.sim.runner import run
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from accompany_ros.core.accompany import Pose
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.perception import ScanPerception
 from accompany_ros.runtime.shapes import ARROW_TIME, obstacle_shapes
 from accompany_ros.sim.places import Places

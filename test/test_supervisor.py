@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.params import LimitParams
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.supervisor import OdomHistory, StampGate, State, Supervisor, SupervisorParams
 
 

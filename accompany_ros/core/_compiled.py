@@ -33,6 +33,7 @@ MODULES = (
     "accompany_ros.core.geometry",
     "accompany_ros.core.motion",
     "accompany_ros.core.behaviour",
+    "accompany_ros.core.types",
     "accompany_ros.core.accompany",
     "accompany_ros.core.force",
     "accompany_ros.core.limits",

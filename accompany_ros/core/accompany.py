@@ -8,7 +8,6 @@ beta_d = 0.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -16,36 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.geometry import wrap, wrap_array
-
-
-@dataclasses.dataclass(frozen=True)
-class Pose:
-    """Planar pose in the odom/world frame."""
-
-    x: float
-    y: float
-    th: float
-
-    def __deepcopy__(self, memo: dict[int, object]) -> Pose:
-        return self  # immutable
-
-
-@dataclasses.dataclass(frozen=True)
-class PersonState:
-    """Person pose with the walking direction ``th`` and world velocity (vx, vy).
-
-    ``w`` is the rate of change of the walking direction.
-    """
-
-    x: float
-    y: float
-    th: float
-    vx: float = 0.0
-    vy: float = 0.0
-    w: float = 0.0
-
-    def __deepcopy__(self, memo: dict[int, object]) -> PersonState:
-        return self  # immutable
+from accompany_ros.core.types import PersonState, Pose
 
 
 def alpha_desired(side: str) -> float:

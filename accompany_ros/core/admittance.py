@@ -42,11 +42,11 @@ from __future__ import annotations
 
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.force import interaction_force
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import AdmittanceParams
+from accompany_ros.core.types import Pose
 
 
 def stable_step(m: float, b: float, k: float) -> float:

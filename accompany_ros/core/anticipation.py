@@ -61,11 +61,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import LimitParams
+from accompany_ros.core.types import PersonState, Pose
 
 # --- the person model (docs/person-model.md, pooled column) -----------------------------
 SPEED_UP = 0.42  # m/s^2, max_speed_up_accel

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, desired_pose, desired_velocity, predict, zeta
+from accompany_ros.core.accompany import alpha_desired, desired_pose, desired_velocity, predict, zeta
 from accompany_ros.core.admittance import AdmittanceFilter
 from accompany_ros.core.anticipation import Anticipation
 from accompany_ros.core.avoidance.apf import apf_term
@@ -44,6 +44,7 @@ from accompany_ros.core.motion import STANDING, WALKING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.core.planner import MPCFollower
+from accompany_ros.core.types import PersonState, Pose
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
 

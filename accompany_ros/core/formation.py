@@ -40,10 +40,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict_walk, slots, walk_samples
+from accompany_ros.core.accompany import alpha_desired, predict_walk, slots, walk_samples
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import FormationParams
+from accompany_ros.core.types import PersonState, Pose
 
 #: the person's trail is kept at this spacing (m) ...
 TRAIL_STEP = 0.05

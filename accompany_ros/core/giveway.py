@@ -43,10 +43,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayParams
+from accompany_ros.core.types import PersonState, Pose
 
 Array = NDArray[np.float64]
 

@@ -59,12 +59,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.behaviour import BIT
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import InnerLoopParams
+from accompany_ros.core.types import Pose
 
 #: below this speed the person (by default: the reference) counts as standing, m/s
 HOLD_SPEED = STANDING

@@ -47,10 +47,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, walk_samples
+from accompany_ros.core.accompany import walk_samples
 from accompany_ros.core.giveway import OBSTACLE_MARGIN
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayParams, LimitParams
+from accompany_ros.core.types import PersonState, Pose
 
 #: prediction step, s
 STEP = 0.05

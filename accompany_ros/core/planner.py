@@ -47,9 +47,10 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, walk_samples
+from accompany_ros.core.accompany import alpha_desired, walk_samples
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import BaseParams, ControllerConfig, LimitParams, MPCParams
+from accompany_ros.core.types import PersonState, Pose
 
 Array = NDArray[np.float64]
 #: the person's poses (K, 3) as (x, y, th) at the given absolute times (K,), the first now

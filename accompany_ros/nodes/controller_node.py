@@ -57,12 +57,12 @@ from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.behaviour import acted_names
 from accompany_ros.core.controller import NO_OBSTACLES
 from accompany_ros.core.geometry import quaternion_from_yaw, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
+from accompany_ros.core.types import Pose
 from accompany_ros.nodes.cdr import CdrError, pose_array_xy
 from accompany_ros.nodes.common import (
     RELIABLE_QOS,

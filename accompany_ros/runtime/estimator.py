@@ -69,10 +69,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.params import RulesParams, param
+from accompany_ros.core.types import PersonState
 
 
 @dataclasses.dataclass(frozen=True)

@@ -19,9 +19,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, to_world, wrap
 from accompany_ros.core.params import param
+from accompany_ros.core.types import Pose
 
 #: bound of the position parameters (m): a lab, not a map
 FRAME_RANGE = 1e4

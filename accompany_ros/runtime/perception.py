@@ -37,10 +37,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.giveway import closest_approach
 from accompany_ros.core.motion import WALKING
 from accompany_ros.core.params import param
+from accompany_ros.core.types import Pose
 
 Array = NDArray[np.float64]
 #: alpha-beta gains of a cluster track (position, velocity)

@@ -50,11 +50,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.behaviour import BIT
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
 from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
 from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception

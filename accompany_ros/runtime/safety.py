@@ -44,9 +44,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.params import LimitParams, param
+from accompany_ros.core.types import PersonState, Pose
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
 

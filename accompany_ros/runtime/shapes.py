@@ -20,7 +20,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
+from accompany_ros.core.types import Pose
 from accompany_ros.runtime.perception import POINT_RADIUS
 
 Array = NDArray[np.float64]

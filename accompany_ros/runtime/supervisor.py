@@ -35,9 +35,9 @@ import enum
 import math
 from collections.abc import Iterable
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.params import LimitParams, param
+from accompany_ros.core.types import Pose
 
 
 class State(str, enum.Enum):

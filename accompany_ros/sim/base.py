@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.limits import clamp
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import BaseParams
+from accompany_ros.core.types import Pose
 
 #: below this |w dt| the arc is integrated as a straight segment
 SMALL_TURN = 1e-9

@@ -16,10 +16,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.files import InputFileError, read_text
 from accompany_ros.core.motion import STANDING, WALKING
+from accompany_ros.core.types import PersonState
 
 #: on stopping, the direction of this last stretch walked is held, m
 STOP_STRETCH = 0.3

@@ -20,8 +20,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.segments import sample
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.sim.pedestrians import BYSTANDER_RADIUS, Crowd
 from accompany_ros.sim.scenario import ScanSpec, Scenario
 

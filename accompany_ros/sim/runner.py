@@ -19,11 +19,12 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired
+from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.behaviour import MODE_INDEX
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception, predicted_discs

@@ -53,11 +53,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.files import InputFileError, coords, integer, key_name, load_yaml, number, rows, shown
 from accompany_ros.core.geometry import to_world, wrap
 from accompany_ros.core.params import config_dir
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.sim.pedestrians import Crowd, ReplayCrowd, SocialForceCrowd
 from accompany_ros.sim.person import (
     PathWalk,

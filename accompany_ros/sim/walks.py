@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState
+from accompany_ros.core.types import PersonState
 from accompany_ros.sim.person import PersonModel
 
 #: a person turns a corner of a waypoint path on an arc of this radius (less where a leg

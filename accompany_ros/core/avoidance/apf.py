@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.avoidance.obstacles import MIN_DISTANCE, relative
 from accompany_ros.core.params import APFParams
+from accompany_ros.core.types import Pose
 
 
 def apf_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: APFParams,

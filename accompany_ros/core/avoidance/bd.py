@@ -45,10 +45,10 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.avoidance.obstacles import COURSE_MARGIN, relative, rows
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import BDParams
+from accompany_ros.core.types import Pose
 
 #: footprint radius of the accompanied person, m
 PERSON_RADIUS = 0.3

@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, wrap
+from accompany_ros.core.types import Pose
 
 #: distance floor for potentials that diverge at contact, m
 MIN_DISTANCE = 0.02

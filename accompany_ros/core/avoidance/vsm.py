@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.avoidance.obstacles import relative
 from accompany_ros.core.params import VSMAvoidParams
+from accompany_ros.core.types import Pose
 
 
 def vsm_term(robot: Pose, obstacles: NDArray[np.float64], robot_radius: float, p: VSMAvoidParams,

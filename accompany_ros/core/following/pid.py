@@ -8,8 +8,8 @@ the outer loop.
 
 from __future__ import annotations
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.inner_loop import InnerLoop, InnerOutput
+from accompany_ros.core.types import Pose
 
 
 def pid_follow(inner: InnerLoop, dt: float, robot: Pose, xd: Pose, xd_vel: tuple[float, float, float],

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import math
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.params import VSMFollowParams
+from accompany_ros.core.types import Pose
 
 #: below this commanded speed the heading is steered to th_d instead of along V_c, m/s
 SLOW = 0.1

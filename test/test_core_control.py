@@ -10,12 +10,12 @@ import pytest
 
 from accompany_ros.bench.tables import default_config, straight_scenario, table3
 from accompany_ros.core.accompany import desired_pose, zeta
-from accompany_ros.core.admittance import stable_step
 from accompany_ros.core.force import force_magnitude, interaction_force
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.metrics import errors
 from accompany_ros.core.params import ControllerConfig, InnerLoopParams
+from accompany_ros.core.stability import stable_step
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario

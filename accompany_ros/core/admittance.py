@@ -33,9 +33,9 @@ relative to the person removed), so the filter carries on from a reference insid
 band instead of winding up outside it; from a robot outside the band the bound is the
 robot's own distance, so the approach keeps the filter's smooth start at the robot.
 
-:func:`stable_step` gives the exact stability bound of this update (T omega_n < 2
-without damping); the tests check it against the control rate, including the
-stiffening the force adds inside rho_d.
+:func:`accompany_ros.core.stability.stable_step` gives the exact stability bound of this
+update (T omega_n < 2 without damping); the tests check it against the control rate,
+including the stiffening the force adds inside rho_d.
 """
 
 from __future__ import annotations
@@ -47,16 +47,6 @@ from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import AdmittanceParams
 from accompany_ros.core.types import Pose
-
-
-def stable_step(m: float, b: float, k: float) -> float:
-    """Largest sample time for which semi-implicit Euler of m x'' + b x' + k x = 0 is
-    stable: its update matrix has trace 2 - (bT + kT^2)/m and determinant 1 - bT/m, and
-    Jury's conditions reduce to k T^2 + 2 b T - 4 m < 0."""
-    if k <= 0.0:
-        return math.inf
-    return (-2.0 * b + math.sqrt(4.0 * b * b + 16.0 * k * m)) / (2.0 * k)
-
 
 Vec3 = tuple[float, float, float]
 

@@ -20,7 +20,9 @@ from typing import Any, TypeVar
 
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.files import InputFileError, load_yaml
+from accompany_ros.core.force import force_magnitude
 from accompany_ros.core.motion import WALKING
+from accompany_ros.core.stability import stable_step
 
 
 class ParameterError(AccompanyError):
@@ -298,14 +300,11 @@ class ControllerConfig:
     def min_rate_hz(self) -> float:
         """The control rate below which the admittance filter's update diverges.
 
-        :func:`accompany_ros.core.admittance.stable_step` is the exact bound of the
+        :func:`accompany_ros.core.stability.stable_step` is the exact bound of the
         semi-implicit Euler update of m x'' + b x' + k x = F; inside rho_d the force adds
         its own stiffness (its steepest slope, sampled on rho in [0, rho_d]) to k on x and
         y. The floor is the inverse of the smaller of the x/y and th bounds. It is a
         stability floor, not a performance target: tracking gets worse well above it."""
-        from accompany_ros.core.admittance import stable_step  # admittance imports this module
-        from accompany_ros.core.force import force_magnitude
-
         a, h = self.admittance, 1e-4
         rhos = [self.rho_d * i / 200.0 for i in range(200)]
         slope = max(abs(force_magnitude(r + h, self.rho_d, a.gamma, a.n) - force_magnitude(r, self.rho_d, a.gamma, a.n)) / h

@@ -15,9 +15,9 @@ import pytest
 import yaml
 
 from accompany_ros import cli
-from accompany_ros.bench import tables
 from accompany_ros.core import behaviour, motion
 from accompany_ros.core.behaviour import BIT, FACTS, MODES, RULES, mode_of, paper_literal, without
+from accompany_ros.core.config import default_config
 from accompany_ros.core.inner_loop import HOLD_SPEED
 from accompany_ros.core.params import ControllerConfig, GiveWayParams, RulesParams, config_dir, flatten
 from accompany_ros.core.trajectory import Trajectory
@@ -158,7 +158,7 @@ def test_every_rule_has_a_test_that_it_acts_and_its_switch_matters() -> None:
 def test_rule_acts_where_it_should_and_its_switch_turns_it_off(rule: str) -> None:
     make, sensing = WHERE[rule]
     sc = make()
-    cfg = tables.default_config()
+    cfg = default_config()
     if rule in OFF_BY_DEFAULT:
         cfg = dataclasses.replace(cfg, rules=dataclasses.replace(cfg.rules, **{rule: True}))
     on = _run(sc, cfg, sensing)
@@ -174,7 +174,7 @@ def test_estimator_rule_switch_changes_the_robot_s_walk(rule: str) -> None:
     """A real walk through VICON with 3 cm of noise (the measured-noise rule acts only on
     a source quieter than meas_sigma: plain VICON, 2 mm; the stop direction on a stop)."""
     sc = _script("turn_about") if rule == "stop_direction" else _named("zara01_track.yaml")
-    cfg = tables.default_config()
+    cfg = default_config()
     est = EstimatorParams()
     noise = 0.0 if rule == "adaptive_noise" else 0.03
     on = _run(sc, cfg, "vicon", est, noise)
@@ -191,7 +191,7 @@ def test_track_restart_restarts_the_controller_only_when_switched_on() -> None:
     would restart it too, is off here.)"""
 
     def restarted(rule_on: bool) -> tuple[bool, bool]:
-        cfg = without(tables.default_config(), "restart_until_velocity")
+        cfg = without(default_config(), "restart_until_velocity")
         pipe = Pipeline(cfg if rule_on else without(cfg, "track_restart"))
         for i in range(300):
             t = i * 0.01
@@ -209,7 +209,7 @@ def test_track_restart_restarts_the_controller_only_when_switched_on() -> None:
 
 
 def test_paper_literal_runs_no_rule() -> None:
-    cfg = paper_literal(tables.default_config())
+    cfg = paper_literal(default_config())
     for sc, sensing in ((_named("oncoming_walkers.yaml"), "truth"), (_script("step_back"), "truth"),
                         (_straight(), "vicon")):
         tr = _run(sc, cfg, sensing)
@@ -232,7 +232,7 @@ def test_modes_follow_the_declared_precedence() -> None:
 
 
 def test_a_run_reports_time_per_mode() -> None:
-    tr = _run(_script("step_back"), tables.default_config(), "truth")
+    tr = _run(_script("step_back"), default_config(), "truth")
     per = tr.time_per_mode()
     assert per["stepping_back"] > 1.0 and per["holding"] > 1.0
     assert sum(per.values()) == pytest.approx(float(tr.t[-1] - tr.t[0]) + float(tr.t[1] - tr.t[0]))

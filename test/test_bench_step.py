@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from accompany_ros.bench.step import step_cost
-from accompany_ros.bench.tables import default_config, straight_scenario
+from accompany_ros.bench.tables import straight_scenario
 from accompany_ros.cli import main
+from accompany_ros.core.config import default_config
 from accompany_ros.sim.runner import InProcessRun, run
 
 

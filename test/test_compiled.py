@@ -23,7 +23,7 @@ RUN = """
 import json, sys
 import numpy as np
 import accompany_ros
-from accompany_ros.bench.tables import default_config
+from accompany_ros.core.config import default_config
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 log = run(Scenario.load_named("figure8_obstacles"), default_config())

@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from accompany_ros.bench.tables import OBSTACLE_RADIUS, default_config, figure8_scenario, snap_paper_placements
+from accompany_ros.bench.tables import OBSTACLE_RADIUS, figure8_scenario, snap_paper_placements
 from accompany_ros.core.accompany import predict
 from accompany_ros.core.avoidance import clear_target
 from accompany_ros.core.avoidance.apf import apf_term
 from accompany_ros.core.avoidance.bd import BDAvoider
 from accompany_ros.core.avoidance.vsm import vsm_term
+from accompany_ros.core.config import default_config
 from accompany_ros.core.metrics import trial_verdict
 from accompany_ros.core.params import APFParams, BDParams, VSMAvoidParams
 from accompany_ros.core.types import PersonState, Pose

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from accompany_ros.bench.tables import default_config, straight_scenario, table3
+from accompany_ros.bench.tables import straight_scenario, table3
 from accompany_ros.core.accompany import desired_pose, zeta
+from accompany_ros.core.config import default_config
 from accompany_ros.core.force import force_magnitude, interaction_force
 from accompany_ros.core.inner_loop import InnerLoop
 from accompany_ros.core.limits import Limiter

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from accompany_ros.bench import faults, tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.geometry import wrap
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
 from accompany_ros.sim.runner import amfitrack_estimator, run_sensed
@@ -109,7 +110,7 @@ def test_walking_direction_never_flips_as_the_person_stops() -> None:
             assert worst < 0.3, (params, seed, worst)
 
 def test_fault_sweep_small(capsys: pytest.CaptureFixture[str]) -> None:
-    cfg = tables.default_config()
+    cfg = default_config()
     log = run_sensed(tables.straight_scenario("left", (0.0, 2.0, 0.0)), cfg,
                                   faults.Faults().sensor("vicon", True), seed=1)
     conv, _, t_uc = faults.t_uc_after_convergence(log)
@@ -124,7 +125,7 @@ def test_sensing_noise_does_not_push_the_robot_outward() -> None:
     """The interaction force acts on the admittance filter's own pose, so a robot that
     wobbles about rho_d under pose noise gets no one-sided push. Evaluated at the measured
     robot, 5 cm of noise biased rho by +1.6 to +2.1 cm on this walk; now within 0.3 cm."""
-    cfg = tables.default_config()
+    cfg = default_config()
     sc = Scenario.from_dict({"duration": 40.0, "side": "left", "robot": {"start": [1.0, 1.0, 0.0]},
                              "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]}})
     for seed in range(3):

@@ -53,6 +53,7 @@ import pytest
 from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.params import METHODS, ControllerConfig, FormationParams
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.sim.runner import run, run_sensing
@@ -84,7 +85,7 @@ def golden_runs() -> dict[str, Callable[[], Log]]:
     from the paper's side-by-side controller, which is what it falls back to when off, so
     they still guard that every other code path reproduces them. (With it on, the Table 4
     runs, posts on the robot's path, drop behind the person by design.)"""
-    cfg = dataclasses.replace(tables.default_config(), formation=FormationParams(enabled=False))
+    cfg = dataclasses.replace(default_config(), formation=FormationParams(enabled=False))
     runs: dict[str, Callable[[], Log]] = {"figure8": lambda: _log(tables.figure8_scenario(), cfg)}
     for method in METHODS:
         c = dataclasses.replace(cfg, method=method, avoidance="none")
@@ -115,7 +116,7 @@ def _full_log(tr: Trajectory) -> Log:
 
 def default_runs() -> dict[str, Callable[[], Log]]:
     """Run name -> a function producing its 15-column log, shipped config (formation on)."""
-    cfg = tables.default_config()
+    cfg = default_config()
     runs: dict[str, Callable[[], Log]] = {
         "figure8": lambda: _full_log(run(tables.figure8_scenario(), cfg)),
         "figure8_vicon": lambda: _full_log(run_sensing(Scenario.load_named("figure8_obstacles"), cfg, "vicon")),

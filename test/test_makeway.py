@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from accompany_ros.bench import tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.limits import Limiter
 from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import INTIMATE
@@ -89,9 +90,9 @@ def test_table3_start_in_the_persons_path_stays_out_of_the_intimate_zone() -> No
     without making way); every method keeps out of the intimate zone with it."""
     scenario = tables.straight_scenario("right", (2.0, 0.0, 0.0))
     for method in ("admittance", "pid", "vsm"):
-        cfg = dataclasses.replace(tables.default_config(), method=method, avoidance="none")
+        cfg = dataclasses.replace(default_config(), method=method, avoidance="none")
         assert run(scenario, cfg, accel_limit=False).metrics().min_person_distance >= INTIMATE, method
-    pid = dataclasses.replace(tables.default_config(), method="pid", avoidance="none")
+    pid = dataclasses.replace(default_config(), method="pid", avoidance="none")
     off = dataclasses.replace(pid, give_way=dataclasses.replace(pid.give_way, person=False))
     assert run(scenario, off, accel_limit=False).metrics().min_person_distance < INTIMATE
 

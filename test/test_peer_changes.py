@@ -11,8 +11,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from accompany_ros.bench.tables import default_config
 from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.config import default_config
 from accompany_ros.core.params import ControllerConfig, FormationParams
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.pipeline import Pipeline

@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 
-from accompany_ros.bench import tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.types import Pose
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import State
 
-CFG = tables.default_config()
+CFG = default_config()
 DT = 1.0 / CFG.rate_hz
 
 

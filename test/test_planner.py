@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from accompany_ros.bench import tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors
 from accompany_ros.core.params import BaseParams, ParameterError, build
@@ -21,7 +21,7 @@ from accompany_ros.sim.bound import run_bound
 from accompany_ros.sim.runner import run_sensing
 from accompany_ros.sim.scenario import Scenario
 
-CFG = tables.default_config()
+CFG = default_config()
 #: walk, stop, turn about on the spot, walk back: the side's slot swings round the person
 STOP_TURN: list[list[Any]] = [["walk", 5.0, 1.2], ["stand", 2.0], ["turn", math.pi], ["walk", 5.0, 1.2]]
 

@@ -13,12 +13,13 @@ import pytest
 
 from accompany_ros.bench import tables
 from accompany_ros.core.avoidance import clearance
+from accompany_ros.core.config import default_config
 from accompany_ros.core.params import METHODS, LimitParams
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams, stopping_speed
 from accompany_ros.sim.runner import run
 
-CFG = tables.default_config()
+CFG = default_config()
 SAFETY = SafetyParams()
 EPS = 1e-9
 

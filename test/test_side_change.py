@@ -13,8 +13,8 @@ from __future__ import annotations
 import pytest
 
 from accompany_ros.bench.side_change import side_change
-from accompany_ros.bench.tables import default_config
 from accompany_ros.core.behaviour import without
+from accompany_ros.core.config import default_config
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.sim.scenario import Scenario
 

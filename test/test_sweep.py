@@ -12,7 +12,8 @@ import yaml
 
 from accompany_ros import cli
 from accompany_ros.bench import sweep as sw
-from accompany_ros.bench.tables import _trial, default_config, random_placements
+from accompany_ros.bench.tables import _trial, random_placements
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import AccompanyError
 
 SMALL = {"scenarios": ["straight_left"], "params": {"admittance.k_xy": [0.5, 1.0]}, "seeds": [0, 1],

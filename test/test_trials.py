@@ -12,11 +12,11 @@ from accompany_ros.bench.tables import (
     OBSTACLE_RADIUS,
     TABLE4_METHODS,
     _trial,
-    default_config,
     random_placements,
     snap_paper_placements,
     trial_walk,
 )
+from accompany_ros.core.config import default_config
 from accompany_ros.sim.trials import ObstacleTrials
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from accompany_ros.bench.tables import default_config
 from accompany_ros.bench.tune import SPACES, candidates, tuned_rows, with_gains, write_tuned
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 
 

@@ -169,7 +169,7 @@ def test_the_step_cap_follows_duration_and_rate(tmp_path: Path, capsys: pytest.C
     before a step runs (3.6 million rows)."""
     import dataclasses
 
-    from accompany_ros.bench.tables import default_config
+    from accompany_ros.core.config import default_config
     from accompany_ros.sim.runner import InProcessRun
     from accompany_ros.sim.scenario import Scenario, ScenarioError
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from accompany_ros.bench import tables, walks
+from accompany_ros.core.config import default_config, parse_sets
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.geometry import wrap_array
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE
@@ -58,7 +59,7 @@ def _engage(ctrl: AccompanyController, person: PersonState) -> None:
 
 
 def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_start() -> None:
-    cfg = tables.default_config()
+    cfg = default_config()
     robot = Pose(0.0, 1.0, 0.0)
     ctrl = AccompanyController(cfg)
     _engage(ctrl, PersonState(0.0, 0.0, 0.0))
@@ -70,7 +71,7 @@ def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_s
     # the reference restarts at the robot: no command toward the far side
     assert math.hypot(out.reference.x - robot.x, out.reference.y - robot.y) < 0.05
     # a start on the wrong side (the paper's Fig. 5 RIGHT start at (0.5, 0.5)) keeps the configured side
-    fresh = AccompanyController(tables.default_config().__class__(**{**cfg.__dict__, "side": "right"}))
+    fresh = AccompanyController(default_config().__class__(**{**cfg.__dict__, "side": "right"}))
     fresh.step(0.0, Pose(0.5, 0.5, 0.0), (0.0, 0.0), PersonState(1.0, 0.0, 0.0))
     assert fresh.side == "right"
 
@@ -79,7 +80,7 @@ def test_side_changes_ahead_of_a_walking_person_across_their_path_never_behind_t
     """The crossing rule: a robot in the way of a walking person, on the far side of
     their path line (or heading there), takes that side; behind the person, or with
     the person standing, it keeps its side (going round their back crosses nothing)."""
-    cfg = tables.default_config()
+    cfg = default_config()
 
     def after(robot: Pose, person: PersonState) -> str:
         ctrl = AccompanyController(cfg)
@@ -108,7 +109,7 @@ def _scripted(name: str, sensing: str) -> tuple[Any, Any]:
     sc = Scenario.from_dict({"name": name, "duration": MAX_DURATION, "side": "left",
                              "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": SCRIPTS[name]},
                              "robot": {"start_relative": [0.0, 1.0, 0.0]}})
-    log = run_sensing(sc, tables.default_config(), sensing, seed=1, sensor=SensorParams(noise=0.03))
+    log = run_sensing(sc, default_config(), sensing, seed=1, sensor=SensorParams(noise=0.03))
     return log, log.metrics()
 
 
@@ -162,14 +163,14 @@ def test_a_person_stepping_back_is_accompanied_backwards_where_their_facing_is_k
     assert m.t_uc == 0.0 and log.alpha_d is None
     assert np.min(_rho(log)) >= 0.9
     assert np.min(log.cmd[:, 0]) < -0.3  # it did reverse, at about the person's pace
-    assert np.min(log.cmd[:, 0]) >= -tables.default_config().give_way.reverse_speed - 1e-9
+    assert np.min(log.cmd[:, 0]) >= -default_config().give_way.reverse_speed - 1e-9
 
 
 def test_the_robot_reverses_only_from_beside_a_person_stepping_back() -> None:
     """Stepping back needs the robot beside the person and facing their way, and the
     person backing without turning: ahead of them, facing away, or with the heading
     turning (a turn-about under way) it does not reverse."""
-    cfg = tables.default_config()
+    cfg = default_config()
     backing = PersonState(0.0, 0.0, 0.0, -0.5, 0.0)  # facing +x, walking back at 0.5 m/s
 
     def first_v(robot: Pose, person: PersonState) -> float:
@@ -214,7 +215,7 @@ def test_a_walker_faster_than_the_robot_is_out_of_band_only_as_long_as_physics_d
     sc = Scenario.from_dict({"name": "fast", "duration": MAX_DURATION, "side": "left",
                              "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": FAST_WALK},
                              "robot": {"start_relative": [0.0, 1.0, 0.0]}})
-    cfg = tables.default_config()
+    cfg = default_config()
     log = run_sensing(sc, cfg, sensing, seed=1, sensor=SensorParams(noise=0.03))
     bound = _outpaced_time(log, cfg.limits.v_max, cfg.rho_d)
     assert bound > 5.0  # the walk does outpace the robot
@@ -244,7 +245,7 @@ def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
     f = tmp_path / "two.txt"
     np.savetxt(f, data[np.isin(data[:, 1], keep)], fmt="%.2f", delimiter="\t")
     assert walks.WALKS_METHODS == ("admittance", "pid", "vsm", "mpc")
-    res = walks.walks([f], tables.default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
+    res = walks.walks([f], default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
     assert res["tracks"] == 1 and len(res["runs"]) == 4 and len(res["bound_runs"]) == 2
     bound = res["bound"]
     for m in ("vsm", "mpc", walks.BOUND):
@@ -261,7 +262,7 @@ def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
     by_side = {r["side"]: r["t_uc"] for r in res["bound_runs"]}
     assert all(r["t_uc_bound"] == by_side[r["side"]] for r in res["runs"])
     # the bound adds keys only: a method's figures are those of a run without it
-    alone = walks.walks([f], tables.default_config(), "truth", workers=1, methods=("vsm",))
+    alone = walks.walks([f], default_config(), "truth", workers=1, methods=("vsm",))
     assert "bound" not in alone and "gap_to_bound" not in alone["methods"]["vsm"]
     with_bound = {k: v for k, v in res["methods"]["vsm"].items() if k != "gap_to_bound"}
     assert alone["methods"]["vsm"] == with_bound
@@ -272,7 +273,7 @@ def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
 
 
 def test_table3_reports_the_steady_reduction() -> None:
-    res = tables.table3(tables.default_config(), accel_limit=False, workers=1)
+    res = tables.table3(default_config(), accel_limit=False, workers=1)
     steady, full = res["v_rms_reduction_steady"], res["v_rms_reduction"]
     # the first command's jump from rest is charged to PID and VSM only: without it the
     # reduction is smaller, but admittance still moves more smoothly
@@ -328,12 +329,12 @@ def test_too_far_counts_lagging_not_intruding() -> None:
 def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
     from accompany_ros.core.params import ParameterError
 
-    sets = tables.parse_sets(["rules.anticipate=true", "rho_d=1.1", "side=right"])
+    sets = parse_sets(["rules.anticipate=true", "rho_d=1.1", "side=right"])
     assert sets == {"rules.anticipate": True, "rho_d": 1.1, "side": "right"}
-    cfg = tables.default_config(sets)
+    cfg = default_config(sets)
     assert cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
-    assert cfg.admittance == tables.default_config().admittance  # the rest as shipped
+    assert cfg.admittance == default_config().admittance  # the rest as shipped
     with pytest.raises(ParameterError):
-        tables.default_config(tables.parse_sets(["rho_d=9"]))  # out of range
+        default_config(parse_sets(["rho_d=9"]))  # out of range
     with pytest.raises(ParameterError):
-        tables.default_config(tables.parse_sets(["rules.anticipat=true"]))  # unknown
+        default_config(parse_sets(["rules.anticipat=true"]))  # unknown

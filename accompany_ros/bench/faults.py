@@ -36,6 +36,8 @@ from typing import Any
 import numpy as np
 
 from accompany_ros.bench import tables
+from accompany_ros.bench.pool import pool_map
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, compute, sample_dt, trial_verdict
 from accompany_ros.core.params import ControllerConfig
@@ -158,8 +160,8 @@ def sweep(cfg: ControllerConfig, faults: Faults, source: str, trials: int, seed:
     for label, on in (("clean", False), ("faulty", True)):
         sensor = faults.sensor(source, on)
         follow = [(name, cfg, sensor, seed + k) for name in ("figure8", "straight") for k in range(seeds)]
-        rows = tables._pool_map(_follow_job, follow, workers)
-        fails = tables._pool_map(_trial_job, [(cfg, p, sensor, seed + i) for i, p in enumerate(placements)], workers)
+        rows = pool_map(_follow_job, follow, workers)
+        fails = pool_map(_trial_job, [(cfg, p, sensor, seed + i) for i, p in enumerate(placements)], workers)
         arms[label] = SweepArm(rows, sum(fails) / len(fails))
     return SweepResult(source, faults, trials, seed, arms["clean"], arms["faulty"])
 
@@ -202,7 +204,7 @@ def run_faults(args: argparse.Namespace) -> int:
     faults = Faults(args.dropout, args.latency, args.jitter, args.noise)
     workers = args.workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
-    res = sweep(tables.default_config(), faults, args.source, args.trials, args.seed, args.seeds, workers)
+    res = sweep(default_config(), faults, args.source, args.trials, args.seed, args.seeds, workers)
     res = dataclasses.replace(res, elapsed_s=round(time.perf_counter() - t0, 1))
     print(json.dumps(res.to_dict()) if args.json else format_sweep(res) + f"\n({res.elapsed_s} s on {workers} workers)")
     return 0 if all(res.passed.values()) else 1

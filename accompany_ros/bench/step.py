@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 import accompany_ros
-from accompany_ros.bench.tables import default_config
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.sim.runner import InProcessRun

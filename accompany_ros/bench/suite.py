@@ -33,8 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from accompany_ros.bench.tables import _pool_map, default_config
+from accompany_ros.bench.pool import pool_map
 from accompany_ros.core.accompany import zeta_arrays
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.files import load_yaml
 from accompany_ros.core.metrics import INTIMATE, RETURN_TOL
@@ -129,7 +130,7 @@ def suite(cfg: ControllerConfig, seed: int, data: Path | None, workers: int,
             for method, avoidance in pairs:
                 c = dataclasses.replace(cfg, method=method, avoidance=avoidance)
                 jobs.append(({"scenario": name, "method": method, "avoidance": avoidance, "sensing": sense}, (sc, c)))
-    results = _pool_map(_job, [j[1] for j in jobs], workers)
+    results = pool_map(_job, [j[1] for j in jobs], workers)
     runs = [{**head, **res} for (head, _), res in zip(jobs, results, strict=True)]
     rate: dict[str, float] = {}
     for method, avoidance in pairs:

@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.files import key_name, load_yaml, number, shown
 from accompany_ros.core.metrics import trial_verdict
@@ -240,14 +241,14 @@ def _scenario_ref(name: str, folder: Path) -> str:
 
 @functools.cache
 def _table4_placements(n: int) -> tuple[tuple[float, float], ...]:
-    from accompany_ros.bench.tables import default_config, random_placements
+    from accompany_ros.bench.tables import random_placements
 
     return tuple(random_placements(default_config(), n, TABLE4_SEED))
 
 
 def scenario(ref: str) -> Scenario:
     if ref.startswith(TABLE4_PREFIX):
-        from accompany_ros.bench.tables import OBSTACLE_RADIUS, default_config, figure8_scenario
+        from accompany_ros.bench.tables import OBSTACLE_RADIUS, figure8_scenario
 
         k = int(ref[len(TABLE4_PREFIX):])
         x, y = _table4_placements(k + 1)[k]

@@ -33,8 +33,6 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -42,11 +40,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 import accompany_ros
+from accompany_ros.bench.pool import pool_map
 from accompany_ros.core.accompany import desired_pose
 from accompany_ros.core.behaviour import paper_literal
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial_verdict
-from accompany_ros.core.params import METHODS, ControllerConfig, config_dir, load_params_file
+from accompany_ros.core.params import METHODS, ControllerConfig
 from accompany_ros.sim.runner import SENSING, run, run_sensing
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.trials import ObstacleTrials
@@ -73,35 +73,6 @@ PERSON_RADIUS = 0.3  # m
 START_CLEARANCE = 1.5  # m, obstacle centre to the robot's start position
 
 
-def default_config(overrides: dict[str, Any] | None = None) -> ControllerConfig:
-    """The shipped defaults (config/controller.yaml), the same the node uses, with
-    ``overrides`` (dotted names) on top."""
-    return load_params_file(ControllerConfig, config_dir() / "controller.yaml", "controller", overrides=overrides)
-
-
-def parse_sets(items: list[str] | None) -> dict[str, Any]:
-    """``--set NAME=VALUE`` arguments as dotted names and values (VALUE read as a YAML scalar:
-    true, 0.5, left)."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        name, sep, raw = item.partition("=")
-        if not sep or not name:
-            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=true")
-        low = raw.strip().lower()
-        out[name] = True if low == "true" else False if low == "false" else _number_or_text(raw.strip())
-    return out
-
-
-def _number_or_text(raw: str) -> Any:
-    try:
-        return int(raw)
-    except ValueError:
-        try:
-            return float(raw)
-        except ValueError:
-            return raw
-
-
 def straight_scenario(side: str, start: tuple[float, float, float]) -> Scenario:
     return Scenario.from_dict({"name": "straight", "duration": 15.0, "side": side,
                                "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]},
@@ -121,23 +92,6 @@ def _run_metrics(job: tuple[Scenario, ControllerConfig, bool]) -> tuple[Metrics,
     return log.metrics(), log.metrics(u_prev=None)
 
 
-def _pool_map(fn: Any, jobs: list[Any], workers: int, progress: bool = False, desc: str = "") -> list[Any]:
-    if workers <= 1:
-        it: Iterable[Any] = map(fn, jobs)
-    else:
-        ex = ProcessPoolExecutor(max_workers=workers)
-        # small chunks: a worker left without one at the end waits for at most one
-        it = ex.map(fn, jobs, chunksize=max(1, len(jobs) // (workers * 32)))
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(it, total=len(jobs), desc=desc, file=sys.stderr, leave=False)
-    out = list(it)
-    if workers > 1:
-        ex.shutdown()
-    return out
-
-
 def table3(cfg: ControllerConfig, accel_limit: bool, workers: int, paper: bool = False) -> dict[str, Any]:
     """``paper``: add the rows ``<method>_paper``, every rule beyond the paper off
     (core/behaviour.py paper_literal)."""
@@ -149,7 +103,7 @@ def table3(cfg: ControllerConfig, accel_limit: bool, workers: int, paper: bool =
         for side, start in STRAIGHT_STARTS:
             jobs.append(("straight", method, (straight_scenario(side, start), c, accel_limit)))
         jobs.append(("figure8", method, (figure8_scenario(), c, accel_limit)))
-    results = _pool_map(_run_metrics, [j[2] for j in jobs], workers)
+    results = pool_map(_run_metrics, [j[2] for j in jobs], workers)
     runs: list[dict[str, Any]] = []
     for traj in ("straight", "figure8"):
         for method in rows:
@@ -225,7 +179,7 @@ def trial_scenario(cfg: ControllerConfig, xy: tuple[float, float]) -> Scenario:
 
 
 def _trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
-    """One trial as a full run of the walk (the reference :func:`_fast_trial` is checked against)."""
+    """One trial as a full run of the walk (the reference :func:`fast_trial` is checked against)."""
     cfg, xy, accel = job
     sc = trial_scenario(cfg, xy)
     log = run(sc, cfg, accel_limit=accel)
@@ -238,7 +192,7 @@ def _trials(cfg: ControllerConfig, accel: bool) -> ObstacleTrials:
     return ObstacleTrials(trial_walk(cfg), cfg, accel)
 
 
-def _fast_trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
+def fast_trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
     """One trial's verdict, simulated only where its post matters (:mod:`accompany_ros.sim.trials`)."""
     cfg, (x, y), accel = job
     return _trials(cfg, accel).verdict((x, y, OBSTACLE_RADIUS))
@@ -257,7 +211,7 @@ def table4(cfg: ControllerConfig, trials: int, seed: int, workers: int, progress
     for m, c in configs.items():
         jobs += [(m, "random", (c, p, True)) for p in placements]
         jobs += [(m, "paper", (c, p, True)) for p in paper]
-    verdicts = _pool_map(_fast_trial, [j[2] for j in jobs], workers, progress, "table4")
+    verdicts = pool_map(fast_trial, [j[2] for j in jobs], workers, progress, "table4")
     for m in methods:
         vs = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "random"]
         pv = [v for (mm, kind, _), v in zip(jobs, verdicts, strict=False) if mm == m and kind == "paper"]

@@ -30,7 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from accompany_ros.bench.tables import _fast_trial, _pool_map, default_config, random_placements
+from accompany_ros.bench.pool import pool_map
+from accompany_ros.bench.tables import fast_trial, random_placements
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import p_fail
 from accompany_ros.core.params import (
@@ -88,7 +90,7 @@ def tune(cfg: ControllerConfig, methods: tuple[str, ...], n: int, trials: int, s
     placements = random_placements(cfg, trials, seed)
     cands = {m: candidates(cfg, m, n, seed) for m in methods}
     jobs = [(m, k, (with_gains(cfg, m, g), p, True)) for m in methods for k, g in enumerate(cands[m]) for p in placements]
-    verdicts = _pool_map(_fast_trial, [j[2] for j in jobs], workers)
+    verdicts = pool_map(fast_trial, [j[2] for j in jobs], workers)
     out: dict[str, Any] = {"candidates": n, "train_trials": trials, "train_seed": seed, "methods": {}}
     for m in methods:
         rows = []

@@ -45,7 +45,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.bench import tables
+from accompany_ros.bench.pool import pool_map
+from accompany_ros.core.config import default_config, parse_sets
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors, sample_dt
 from accompany_ros.core.params import FOLLOW_METHODS, ControllerConfig, config_dir
@@ -208,7 +209,7 @@ def walks(files: list[Path], cfg: ControllerConfig, sensing: str, workers: int,
     jobs = [(str(p), tid, side, m, cfg, sensing) for p, tid in tracks for side in ("left", "right") for m in methods]
     # the bound once per track and side, in the same pool (its runs are the longest: first)
     extra = [(str(p), tid, side, BOUND, cfg, sensing) for p, tid in tracks for side in ("left", "right")] if bound else []
-    done = tables._pool_map(_job, extra + jobs, workers)
+    done = pool_map(_job, extra + jobs, workers)
     bound_runs, runs = done[: len(extra)], done[len(extra):]
     summaries = {m: _summary([r for r in runs if r["method"] == m]) for m in methods}
     res: dict[str, Any] = {"tracks": len(tracks), "sensing": sensing, "files": [p.name for p in files],
@@ -283,7 +284,7 @@ def run_walks(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else WALKS_METHODS
     if any(m not in WALKS_METHODS for m in methods):
         raise WalksError(f"--methods: each of {', '.join(WALKS_METHODS)}")
-    res = walks(files, tables.default_config(tables.parse_sets(args.set)), args.sensing, workers, methods, args.bound)
+    res = walks(files, default_config(parse_sets(args.set)), args.sensing, workers, methods, args.bound)
     if args.set:
         res["set"] = args.set
     res["elapsed_s"] = round(time.perf_counter() - t0, 1)

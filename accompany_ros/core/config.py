@@ -1,0 +1,42 @@
+"""The shipped configuration as the tools load it: config/controller.yaml, with overrides.
+
+One home for what every in-process tool (the benches, ``accompany run``, the tests)
+starts from, the same file and values the controller node reads; ``--set NAME=VALUE``
+arguments become the overrides.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from accompany_ros.core.errors import UsageError
+from accompany_ros.core.params import ControllerConfig, config_dir, load_params_file
+
+
+def default_config(overrides: dict[str, Any] | None = None) -> ControllerConfig:
+    """The shipped defaults (config/controller.yaml), the same the node uses, with
+    ``overrides`` (dotted names) on top."""
+    return load_params_file(ControllerConfig, config_dir() / "controller.yaml", "controller", overrides=overrides)
+
+
+def parse_sets(items: list[str] | None) -> dict[str, Any]:
+    """``--set NAME=VALUE`` arguments as dotted names and values (VALUE read as a YAML scalar:
+    true, 0.5, left)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        name, sep, raw = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=true")
+        low = raw.strip().lower()
+        out[name] = True if low == "true" else False if low == "false" else _number_or_text(raw.strip())
+    return out
+
+
+def _number_or_text(raw: str) -> Any:
+    try:
+        return int(raw)
+    except ValueError:
+        try:
+            return float(raw)
+        except ValueError:
+            return raw

@@ -18,7 +18,7 @@ $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 # The control step's modules compiled with mypyc, in place (accompany_ros/core/_compiled.py).
 # Same results, about twice as fast; where the build fails (no C compiler) the package
 # runs as plain Python, and a compiled module whose source changed never runs.
-COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py)
+COMPILED_SOURCES := $(wildcard accompany_ros/core/*.py accompany_ros/core/*/*.py accompany_ros/sim/*.py accompany_ros/harness/*.py)
 $(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
 	@find accompany_ros -name '*.so' -delete
 	@echo "compiling the control step with mypyc (log: $(VENV)/compile.log)"

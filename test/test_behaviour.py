@@ -22,11 +22,11 @@ from accompany_ros.core.inner_loop import HOLD_SPEED
 from accompany_ros.core.params import ControllerConfig, GiveWayParams, RulesParams, config_dir, flatten
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import Pose
+from accompany_ros.harness.runner import run_sensed, run_sensing
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.sim import person as sim_person
-from accompany_ros.sim.runner import run_sensed, run_sensing
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams
 

@@ -12,7 +12,7 @@ from accompany_ros.bench.step import step_cost
 from accompany_ros.bench.tables import straight_scenario
 from accompany_ros.cli import main
 from accompany_ros.core.config import default_config
-from accompany_ros.sim.runner import InProcessRun, run
+from accompany_ros.harness.runner import InProcessRun, run
 
 
 def test_json_has_the_documented_fields(capsys: pytest.CaptureFixture[str]) -> None:

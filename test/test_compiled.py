@@ -24,7 +24,7 @@ import json, sys
 import numpy as np
 import accompany_ros
 from accompany_ros.core.config import default_config
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 from accompany_ros.sim.scenario import Scenario
 log = run(Scenario.load_named("figure8_obstacles"), default_config())
 np.save(sys.argv[1], np.column_stack([log.t, log.robot, log.person, log.cmd]))

@@ -18,7 +18,7 @@ from accompany_ros.core.config import default_config
 from accompany_ros.core.metrics import trial_verdict
 from accompany_ros.core.params import APFParams, BDParams, VSMAvoidParams
 from accompany_ros.core.types import PersonState, Pose
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 
 ROBOT = Pose(0.0, 0.0, 0.0)
 

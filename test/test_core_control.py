@@ -18,7 +18,7 @@ from accompany_ros.core.metrics import errors
 from accompany_ros.core.params import ControllerConfig, InnerLoopParams
 from accompany_ros.core.stability import stable_step
 from accompany_ros.core.types import PersonState, Pose
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 from accompany_ros.sim.scenario import Scenario
 
 

@@ -15,7 +15,7 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate import EvalOptions, evaluate_bag
 from accompany_ros.evaluate.output import to_json
 from accompany_ros.evaluate.synth import our_topics, write_bag
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 from accompany_ros.sim.scenario import Scenario
 
 

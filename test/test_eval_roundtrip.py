@@ -23,7 +23,7 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.evaluate import EvalOptions, aggregate, evaluate_bag
 from accompany_ros.evaluate.evaluator import flat_metrics
 from accompany_ros.evaluate.synth import our_topics, write_bag
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 from accompany_ros.sim.scenario import Scenario
 
 EXACT = dict(rel=1e-6, abs=1e-6)

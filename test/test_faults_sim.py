@@ -12,8 +12,8 @@ import pytest
 from accompany_ros.bench import faults, tables
 from accompany_ros.core.config import default_config
 from accompany_ros.core.geometry import wrap
+from accompany_ros.harness.runner import amfitrack_estimator, run_sensed
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
-from accompany_ros.sim.runner import amfitrack_estimator, run_sensed
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import PoseSample, SensorParams, SimWorld, WorldParams
 

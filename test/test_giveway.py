@@ -13,8 +13,8 @@ from accompany_ros.core.giveway import PERSON_MARGIN, GiveWay, closest_approach
 from accompany_ros.core.params import ControllerConfig, GiveWayParams
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.runner import run
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
-from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 
 NONE = np.zeros((0, 3))

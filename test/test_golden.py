@@ -2,7 +2,7 @@
 
 Guards refactors meant to change no result (e.g. plain floats instead of small numpy
 arrays in the core step): the full 13-column log of every run (t, robot x y th, person
-x y th, v, w, desired x y, reference x y; see ``sim.runner._trajectory``) must equal the
+x y th, v, w, desired x y, reference x y; see ``harness.runner._trajectory``) must equal the
 recorded one bitwise (SHA-256 of its float64 bytes) or, failing that, within
 ``TOLERANCE`` on every stored row and on the per-column summaries of the whole log.
 
@@ -23,7 +23,7 @@ formation, scan perception, places and pedestrians had landed), the 15-column lo
 
 * the figure-8 and the figure-8 with posts;
 * the scan-sensing corridor with a post (``corridor_post_scan``), the suite's crossing
-  walkers (bystanders) and 0.9 m doorway (walls), through :func:`sim.runner.run`;
+  walkers (bystanders) and 0.9 m doorway (walls), through :func:`harness.runner.run`;
 * the figure-8 with posts through the VICON sensing chain (``run_sensing(..., "vicon")``,
   the node's :class:`~accompany_ros.runtime.pipeline.Pipeline`);
 * Table 4's first ``DEFAULT_PLACEMENTS`` placements for each of its four methods.
@@ -56,7 +56,7 @@ from accompany_ros.bench import tables
 from accompany_ros.core.config import default_config
 from accompany_ros.core.params import METHODS, ControllerConfig, FormationParams
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.runner import run, run_sensing
+from accompany_ros.harness.runner import run, run_sensing
 from accompany_ros.sim.scenario import Scenario
 
 DATA = Path(__file__).parent / "data" / "golden_runs.npz"

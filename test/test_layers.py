@@ -1,7 +1,11 @@
-"""The package's layers and the direction of their imports.
+"""The package's layers, the direction of their imports, and no import cycles.
 
-core <- runtime <- sim <- nodes <- bench <- cli; evaluate depends on core only. Only
-nodes/ and bench/ may import rclpy (bench/ for the latency probe and the load publisher).
+core <- sim (the world: base, person, pedestrians, places, scenarios) and runtime
+(estimator, supervisor, safety, the pipeline), neither importing the other <- harness
+(the closed loop: the world through the runtime or the bare controller) <- nodes <-
+bench <- cli; evaluate depends on core only. Only nodes/ and bench/ may import rclpy
+(bench/ for the latency probe and the load publisher). No file imports, directly or
+round a loop of other files, a file that imports it back.
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
@@ -17,12 +22,13 @@ PKG = Path(__file__).resolve().parents[1] / "accompany_ros"
 #: each layer and the layers it may import (besides itself)
 ALLOWED = {
     "core": set(),
+    "sim": {"core"},
     "runtime": {"core"},
-    "sim": {"core", "runtime"},
+    "harness": {"core", "sim", "runtime"},
     "evaluate": {"core"},
     "nodes": {"core", "runtime", "sim"},
-    "bench": {"core", "runtime", "sim", "nodes", "evaluate"},
-    "cli": {"core", "runtime", "sim", "nodes", "evaluate", "bench"},
+    "bench": {"core", "sim", "runtime", "harness", "nodes", "evaluate"},
+    "cli": {"core", "sim", "runtime", "harness", "nodes", "evaluate", "bench"},
     "__init__": {"core"},  # core/_compiled.py: which modules run compiled
 }
 ROS_LAYERS = {"nodes", "bench"}
@@ -34,10 +40,17 @@ def _layer(path: Path) -> str:
     return rel.parts[0] if len(rel.parts) > 1 else rel.stem
 
 
-def _imports(path: Path) -> list[str]:
-    """Every module this file imports, absolute and dotted (relative imports resolved)."""
+def _module(path: Path, root: Path = PKG) -> str:
+    """The dotted name of the module in ``path`` (a package: its ``__init__``'s name)."""
+    parts = (root.name, *path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts).removesuffix(".__init__")
+
+
+def _imports(path: Path, root: Path = PKG) -> list[str]:
+    """Every module or name this file imports, absolute and dotted (relative imports
+    resolved): ``from a import b`` gives ``a.b``, module ``a.b`` or name ``b`` of module ``a``."""
     tree = ast.parse(path.read_text())
-    pkg = ["accompany_ros", *path.relative_to(PKG).parent.parts]
+    pkg = [root.name, *path.relative_to(root).parent.parts]
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -45,12 +58,52 @@ def _imports(path: Path) -> list[str]:
         elif isinstance(node, ast.ImportFrom):
             base = pkg[: len(pkg) - node.level + 1] if node.level else []
             mod = ".".join([*base, *([node.module] if node.module else [])])
-            out += [mod] if node.module else [f"{mod}.{a.name}" for a in node.names]
+            out += [f"{mod}.{a.name}" for a in node.names]
     return out
 
 
-def _modules() -> list[Path]:
-    return sorted(p for p in PKG.rglob("*.py") if "__pycache__" not in p.parts)
+def _modules(root: Path = PKG) -> list[Path]:
+    return sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def import_graph(root: Path = PKG) -> dict[str, set[str]]:
+    """Module -> the package's modules its file imports, anywhere in the file (a function's
+    local import too): ``from a import b`` imports module ``a.b`` where that is a module
+    (a package's submodule, not the package's ``__init__``), else module ``a``."""
+    files = {_module(p, root): p for p in _modules(root)}
+    graph: dict[str, set[str]] = {}
+    for name, path in files.items():
+        deps = set()
+        for mod in _imports(path, root):
+            if mod in files:
+                deps.add(mod)
+            elif mod.rpartition(".")[0] in files:
+                deps.add(mod.rpartition(".")[0])
+        graph[name] = deps - {name}
+    return graph
+
+
+def find_cycle(graph: Mapping[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` (its modules, the first repeated at the end), or None."""
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for dep in sorted(graph.get(node, ())):
+            if state.get(dep) == 1:
+                return path[path.index(dep):] + [dep]
+            if dep not in state and (found := visit(dep)) is not None:
+                return found
+        state[node] = 2
+        path.pop()
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start)) is not None:
+            return found
+    return None
 
 
 def test_top_level_holds_only_the_entry_points() -> None:
@@ -71,6 +124,32 @@ def test_imports_point_down_the_layers(path: Path) -> None:
                 f"{path.relative_to(PKG)} ({layer}) imports {mod} ({target}): against the layer direction"
 
 
+def test_no_file_level_import_cycle() -> None:
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_cycle_check_catches_a_cycle_through_a_local_import(tmp_path: Path) -> None:
+    """The check above can fail: a function's own import closing a loop of three files is caught."""
+    root = tmp_path / "accompany_ros"
+    (root / "core").mkdir(parents=True)
+    (root / "__init__.py").write_text("")
+    (root / "core" / "__init__.py").write_text("")
+    (root / "core" / "a.py").write_text("from accompany_ros.core import b\n")
+    (root / "core" / "b.py").write_text("from .c import f\n")
+    (root / "core" / "c.py").write_text("def f() -> None:\n    from accompany_ros.core.a import g\n")
+    assert find_cycle(import_graph(root)) == ["accompany_ros.core.a", "accompany_ros.core.b", "accompany_ros.core.c",
+                                              "accompany_ros.core.a"]
+    (root / "core" / "c.py").write_text("def f() -> None:\n    pass\n")
+    assert find_cycle(import_graph(root)) is None
+
+
+def test_compile_list_needs_only_the_standard_library() -> None:
+    """setup.py reads core/_compiled.py before anything is installed."""
+    for mod in _imports(PKG / "core" / "_compiled.py"):
+        assert mod.split(".")[0] in sys.stdlib_module_names, f"core/_compiled.py imports {mod}"
+
+
 def test_direction_check_catches_an_upward_import(tmp_path: Path) -> None:
     """The check above can fail: a core module importing the runtime is caught."""
     bad = PKG / "core" / "_probe_upward.py"
@@ -83,7 +162,7 @@ def test_direction_check_catches_an_upward_import(tmp_path: Path) -> None:
 
 
 def test_ros_free_layers_import_without_rclpy() -> None:
-    """Importing every module of core, runtime, sim and evaluate (and the CLI) loads no rclpy."""
+    """Importing every module of core, sim, runtime, harness and evaluate (and the CLI) loads no rclpy."""
     mods = [".".join(("accompany_ros", *p.relative_to(PKG).with_suffix("").parts)).removesuffix(".__init__")
             for p in _modules() if _layer(p) not in ROS_LAYERS and p.name != "__main__.py"]
     code = "import sys\n" + "".join(f"import {m}\n" for m in mods) + "print('rclpy' in sys.modules)"

@@ -16,8 +16,8 @@ from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import INTIMATE
 from accompany_ros.core.params import ControllerConfig, GiveWayParams, LimitParams
 from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.runner import run
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
-from accompany_ros.sim.runner import run
 
 NONE = np.zeros((0, 3))
 DT = 0.01

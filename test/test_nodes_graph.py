@@ -20,7 +20,7 @@ from accompany_ros.bench.graph import GraphBag, GraphRun, pick_domain, read_bag,
 from accompany_ros.core.metrics import COMFORT_BAND, errors
 from accompany_ros.core.params import ControllerConfig, config_dir, read_ros_params
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.runner import run
+from accompany_ros.harness.runner import run
 from accompany_ros.sim.scenario import Scenario
 
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph

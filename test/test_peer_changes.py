@@ -14,11 +14,11 @@ import pytest
 from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.config import default_config
 from accompany_ros.core.params import ControllerConfig, FormationParams
+from accompany_ros.harness.runner import run_sensed
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import SupervisorParams
-from accompany_ros.sim.runner import run_sensed
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams
 

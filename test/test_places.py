@@ -17,10 +17,10 @@ from accompany_ros.core.accompany import zeta_arrays
 from accompany_ros.core.metrics import compute
 from accompany_ros.core.params import ControllerConfig, FormationParams, config_dir
 from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.runner import run
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.sim.pedestrians import SocialForceCrowd
 from accompany_ros.sim.places import Places
-from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import ScanSpec, Scenario, ScenarioError
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "pedestrians"

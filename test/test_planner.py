@@ -1,4 +1,4 @@
-"""The sampling MPC (core/planner.py): the clairvoyant bound (sim/bound.py) keeps the band
+"""The sampling MPC (core/planner.py): the clairvoyant bound (harness/bound.py) keeps the band
 where the physics allows, every command is within the robot's limits, the causal ``mpc``
 method follows a walk, and both are deterministic for a seed. All in-process."""
 
@@ -17,8 +17,8 @@ from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors
 from accompany_ros.core.params import BaseParams, ParameterError, build
 from accompany_ros.core.planner import Planner, RobotState, constant_turn_future
 from accompany_ros.core.types import PersonState, Pose
-from accompany_ros.sim.bound import run_bound
-from accompany_ros.sim.runner import run_sensing
+from accompany_ros.harness.bound import run_bound
+from accompany_ros.harness.runner import run_sensing
 from accompany_ros.sim.scenario import Scenario
 
 CFG = default_config()

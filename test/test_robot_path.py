@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from accompany_ros.core.frames import FrameParams, Frames
 from accompany_ros.core.params import BaseParams, ControllerConfig
 from accompany_ros.core.types import Pose
-from accompany_ros.runtime.frames import FrameParams, Frames
+from accompany_ros.harness.runner import run_sensed
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.sim.base import DiffDriveBase
-from accompany_ros.sim.runner import run_sensed
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams, SimWorld, WorldParams
 

@@ -1,4 +1,4 @@
-"""Table 4's trials simulated only where the post matters (:mod:`accompany_ros.sim.trials`)
+"""Table 4's trials simulated only where the post matters (:mod:`accompany_ros.harness.trials`)
 give the same verdict, field for field, as full runs of the walk."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from accompany_ros.bench.tables import (
     trial_walk,
 )
 from accompany_ros.core.config import default_config
-from accompany_ros.sim.trials import ObstacleTrials
+from accompany_ros.harness.trials import ObstacleTrials
 
 
 @pytest.mark.parametrize("method", TABLE4_METHODS)

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from accompany_ros.bench.tune import SPACES, candidates, tuned_rows, with_gains, write_tuned
+from accompany_ros.bench.table4_rows import tuned_rows
+from accompany_ros.bench.tune import SPACES, candidates, with_gains, write_tuned
 from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 
@@ -48,8 +49,8 @@ def test_generic_help_and_written_gains_round_trip(tmp_path: Path) -> None:
 
 
 def test_literal_rows_take_away_exactly_the_generic_help() -> None:
+    from accompany_ros.bench.table4_rows import LITERAL_INFLUENCE, literal_rows
     from accompany_ros.bench.tables import table4
-    from accompany_ros.bench.tune import LITERAL_INFLUENCE, literal_rows
 
     cfg = default_config()
     rows = literal_rows(cfg)

@@ -170,7 +170,7 @@ def test_the_step_cap_follows_duration_and_rate(tmp_path: Path, capsys: pytest.C
     import dataclasses
 
     from accompany_ros.core.config import default_config
-    from accompany_ros.sim.runner import InProcessRun
+    from accompany_ros.harness.runner import InProcessRun
     from accompany_ros.sim.scenario import Scenario, ScenarioError
 
     sc = Scenario.load(CASES["rate_steps"][0](tmp_path))

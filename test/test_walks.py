@@ -18,8 +18,8 @@ from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.geometry import wrap_array
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE
 from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.runner import run_sensing
 from accompany_ros.sim.person import HEADING_STEP, MAX_TURN_RATE, TrackWalk
-from accompany_ros.sim.runner import run_sensing
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario
 from accompany_ros.sim.world import SensorParams
 

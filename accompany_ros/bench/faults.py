@@ -1,7 +1,7 @@
 """``accompany bench faults``: the controller under sensing faults, clean vs. faulty.
 
 In-process, not the process graph (a graph run costs ~10 s of wall time per minute of
-sim; the sweep needs ~50 runs): :func:`accompany_ros.sim.runner.run_sensed` runs the sim
+sim; the sweep needs ~50 runs): :func:`accompany_ros.harness.runner.run_sensed` runs the sim
 world's person-pose source with its faults (dropout, latency and jitter, noise, range
 limit...) into the same runtime pipeline the ``controller`` node runs (gates, placement
 at the stamp, estimator, supervisor, control law, safety limiter). The metrics use the
@@ -42,7 +42,7 @@ from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, compute, sample_dt, trial_verdict
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.runner import run_sensed
+from accompany_ros.harness.runner import run_sensed
 from accompany_ros.sim.world import SOURCES, SensorParams
 
 #: P_fail may differ from the clean run by at most this much (fraction)

@@ -3,7 +3,7 @@ person on the new side, and how close it comes to them meanwhile.
 
 The change reaches the pipeline as a peer's set_parameters reaches the node
 (:meth:`~accompany_ros.runtime.pipeline.Pipeline.reconfigure` with the new side), through
-the robot's whole chain (:func:`~accompany_ros.sim.runner.run_sensed`, VICON sensing).
+the robot's whole chain (:func:`~accompany_ros.harness.runner.run_sensed`, VICON sensing).
 "Beside" is Table 4's return test: rho within RETURN_TOL[0] of rho_d and alpha within
 RETURN_TOL[1] of the new side's +-pi/2, held for RETURN_HOLD.
 """
@@ -19,10 +19,10 @@ import numpy as np
 from accompany_ros.core.accompany import zeta_arrays
 from accompany_ros.core.metrics import RETURN_HOLD, RETURN_TOL
 from accompany_ros.core.params import ControllerConfig
+from accompany_ros.harness.runner import run_sensed
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.supervisor import SupervisorParams
-from accompany_ros.sim.runner import run_sensed
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams
 

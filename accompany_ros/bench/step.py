@@ -1,7 +1,7 @@
 """``accompany bench step``: the in-process runner's cost per control step.
 
-What is timed: each call of :meth:`accompany_ros.sim.runner.InProcessRun.step`, i.e. one
-control period of :func:`~accompany_ros.sim.runner.run` (person model state, controller
+What is timed: each call of :meth:`accompany_ros.harness.runner.InProcessRun.step`, i.e. one
+control period of :func:`~accompany_ros.harness.runner.run` (person model state, controller
 step with its avoidance term and limiter, base integration, the log row), with
 ``time.perf_counter_ns`` around the call. Scenario loading, the controller's construction
 and the metrics are not timed. A run that ends before ``--steps`` is restarted from a
@@ -26,7 +26,7 @@ import accompany_ros
 from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.params import ControllerConfig
-from accompany_ros.sim.runner import InProcessRun
+from accompany_ros.harness.runner import InProcessRun
 from accompany_ros.sim.scenario import Scenario
 
 DEFAULT_SCENARIO = "figure8_obstacles"

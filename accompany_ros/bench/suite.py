@@ -41,8 +41,8 @@ from accompany_ros.core.files import load_yaml
 from accompany_ros.core.metrics import INTIMATE, RETURN_TOL
 from accompany_ros.core.params import ControllerConfig, config_dir
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.harness.runner import run
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
-from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario, ScenarioError
 
 #: (following method, avoidance) pairs compared in every place

@@ -17,9 +17,9 @@ A spec::
 Every point is (parameter set, scenario, seed). The parameters are the shipped
 ``config/controller.yaml`` with the point's values on top, validated by
 :func:`accompany_ros.core.params.build` before anything runs. With a sensor the point runs
-:func:`~accompany_ros.sim.runner.run_sensed` (the person seen through that pose source, the
+:func:`~accompany_ros.harness.runner.run_sensed` (the person seen through that pose source, the
 robot's whole pipeline; the seed draws the sensor's noise and faults); with ``truth`` it
-runs :func:`~accompany_ros.sim.runner.run` on the true person, where the seed changes
+runs :func:`~accompany_ros.harness.runner.run` on the true person, where the seed changes
 nothing (kept as a column so specs stay uniform). ``table4:K`` is the figure-8 with one
 post at Table 4's K-th random placement (``accompany bench table4 --seed 1``, placed for
 the shipped rho_d so the post does not move with a swept parameter); a point with
@@ -65,7 +65,7 @@ from accompany_ros.core.params import (
     specs,
 )
 from accompany_ros.evaluate import parallel
-from accompany_ros.sim.runner import run, run_sensed
+from accompany_ros.harness.runner import run, run_sensed
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario, resolve
 from accompany_ros.sim.world import SensorParams
 

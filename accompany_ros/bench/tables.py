@@ -41,15 +41,16 @@ from numpy.typing import NDArray
 
 import accompany_ros
 from accompany_ros.bench.pool import pool_map
+from accompany_ros.bench.table4_rows import literal_rows, tuned_rows
 from accompany_ros.core.accompany import desired_pose
 from accompany_ros.core.behaviour import paper_literal
 from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import Metrics, TrialVerdict, p_fail, rms, trial_verdict
 from accompany_ros.core.params import METHODS, ControllerConfig
-from accompany_ros.sim.runner import SENSING, run, run_sensing
+from accompany_ros.harness.runner import SENSING, run, run_sensing
+from accompany_ros.harness.trials import ObstacleTrials
 from accompany_ros.sim.scenario import Scenario
-from accompany_ros.sim.trials import ObstacleTrials
 
 PAPER_TABLE3 = {
     ("straight", "admittance"): (0.010, 0.042, 0.032, 0.002, 0.005, 0.0),
@@ -193,7 +194,7 @@ def _trials(cfg: ControllerConfig, accel: bool) -> ObstacleTrials:
 
 
 def fast_trial(job: tuple[ControllerConfig, tuple[float, float], bool]) -> TrialVerdict:
-    """One trial's verdict, simulated only where its post matters (:mod:`accompany_ros.sim.trials`)."""
+    """One trial's verdict, simulated only where its post matters (:mod:`accompany_ros.harness.trials`)."""
     cfg, (x, y), accel = job
     return _trials(cfg, accel).verdict((x, y, OBSTACLE_RADIUS))
 
@@ -290,9 +291,7 @@ def cmd_table4(args: argparse.Namespace) -> int:
     if any(m not in TABLE4_METHODS for m in methods):
         raise UsageError(f"--methods: each of {', '.join(TABLE4_METHODS)}")
     rows = None
-    if args.tuned or args.literal or args.paper:  # the shipped rows, then the equally tuned / paper-literal ones (bench/tune.py)
-        from accompany_ros.bench.tune import literal_rows, tuned_rows
-
+    if args.tuned or args.literal or args.paper:  # the shipped rows, then the equally tuned / paper-literal ones (bench/table4_rows.py)
         cfg = default_config()
         rows = {m: dataclasses.replace(cfg, method="admittance", avoidance=m) for m in methods}
         if args.tuned:

@@ -15,7 +15,7 @@ Equal budget (issue 14, item 6). Each of BD, APF and VSM avoidance gets
 ``--write`` puts each method's winner into ``config/tuned_avoidance.yaml`` (a controller
 params overlay, with the budget it came from in its header); ``accompany bench table4
 --tuned --seed S`` then adds the rows ``bd_tuned``, ``apf_tuned`` and ``vsm_tuned`` from
-it to the shipped rows (the paper's methods with our documented readings).
+it to the shipped rows (bench/table4_rows.py).
 """
 
 from __future__ import annotations
@@ -31,18 +31,12 @@ from typing import Any
 import numpy as np
 
 from accompany_ros.bench.pool import pool_map
+from accompany_ros.bench.table4_rows import FIELD, tuned_path
 from accompany_ros.bench.tables import fast_trial, random_placements
 from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.metrics import p_fail
-from accompany_ros.core.params import (
-    APFParams,
-    BDParams,
-    ControllerConfig,
-    VSMAvoidParams,
-    config_dir,
-    load_params_file,
-)
+from accompany_ros.core.params import ControllerConfig
 
 #: the gains searched per method: (low, high, log-uniform)
 SPACES: dict[str, dict[str, tuple[float, float, bool]]] = {
@@ -50,16 +44,9 @@ SPACES: dict[str, dict[str, tuple[float, float, bool]]] = {
     "apf": {"eta": (0.05, 3.0, True), "d0": (0.6, 2.5, False), "k_v": (0.1, 3.0, True), "k_w": (0.5, 12.0, True)},
     "vsm": {"k_spring": (0.5, 12.0, True), "d_s": (0.6, 2.5, False), "k_v": (0.1, 3.0, True), "k_w": (0.5, 12.0, True)},
 }
-#: the config field holding each method's gains
-FIELD = {"bd": "bd", "apf": "apf", "vsm": "vsm_avoid"}
-PARAM_TYPES: dict[str, type[Any]] = {"bd": BDParams, "apf": APFParams, "vsm": VSMAvoidParams}
 CANDIDATES = 8
 TRAIN_TRIALS = 20
 TRAIN_SEED = 0
-
-
-def tuned_path() -> Path:
-    return config_dir() / "tuned_avoidance.yaml"
 
 
 def with_gains(cfg: ControllerConfig, method: str, gains: dict[str, float]) -> ControllerConfig:
@@ -119,36 +106,6 @@ def write_tuned(res: dict[str, Any], path: Path) -> None:
         if m in ("apf", "vsm"):
             lines.append("      committed_side: true")
     path.write_text("\n".join(lines) + "\n")
-
-
-def tuned_rows(cfg: ControllerConfig, path: Path | None = None) -> dict[str, ControllerConfig]:
-    """``<method>_tuned`` configurations from the tuned gains file."""
-    path = path or tuned_path()
-    if not path.is_file():
-        raise UsageError(f"{path} does not exist: run `accompany bench tune-avoidance --write` first")
-    out = {}
-    for m in ("bd", "apf", "vsm"):
-        p: Any = load_params_file(PARAM_TYPES[m], path, "controller", f"{FIELD[m]}.")
-        out[f"{m}_tuned"] = dataclasses.replace(cfg, method="admittance", avoidance=m, **{FIELD[m]: p})
-    return out
-
-
-#: the paper's avoidance as printed: influence distance 0.6 m (Table 2's d_s, for APF's d0
-#: and VSM's rest length too), no target shaping, no formation change
-LITERAL_INFLUENCE = 0.6
-
-
-def literal_rows(cfg: ControllerConfig) -> dict[str, ControllerConfig]:
-    """``<method>_literal`` configurations: the avoidance without the generic help (see
-    LITERAL_INFLUENCE); following stays the shipped admittance controller."""
-    base = dataclasses.replace(cfg, method="admittance", target_margin=0.0,
-                               formation=dataclasses.replace(cfg.formation, enabled=False))
-    return {
-        "bd_literal": dataclasses.replace(base, avoidance="bd", bd=dataclasses.replace(cfg.bd, d_s=LITERAL_INFLUENCE)),
-        "apf_literal": dataclasses.replace(base, avoidance="apf", apf=dataclasses.replace(cfg.apf, d0=LITERAL_INFLUENCE)),
-        "vsm_literal": dataclasses.replace(base, avoidance="vsm",
-                                           vsm_avoid=dataclasses.replace(cfg.vsm_avoid, d_s=LITERAL_INFLUENCE)),
-    }
 
 
 def cmd_tune(args: argparse.Namespace) -> int:

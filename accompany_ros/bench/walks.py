@@ -25,7 +25,7 @@ the time in the target zone.
 
 The methods are admittance, PID, VSM and ``mpc`` (core/planner.py, the person's future
 predicted at constant speed and turn rate). ``--bound`` adds the physical bound: the
-same sampling MPC given the person's true future (sim/bound.py), through the robot's own
+same sampling MPC given the person's true future (harness/bound.py), through the robot's own
 limiter and base from the same start, once per track and side. Each run gets
 ``t_uc_bound`` (that track and side's bound T_uc), each method ``gap_to_bound`` (its
 summed T_uc minus the bound's), and ``bound`` holds the bound's own summary (and
@@ -51,9 +51,9 @@ from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors, sample_dt
 from accompany_ros.core.params import FOLLOW_METHODS, ControllerConfig, config_dir
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.bound import run_bound
+from accompany_ros.harness.bound import run_bound
+from accompany_ros.harness.runner import SENSING, run_sensing
 from accompany_ros.sim.person import STANDING, WALKING, read_tracks
-from accompany_ros.sim.runner import SENSING, run_sensing
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario
 
 #: shortest track taken, s

@@ -50,7 +50,7 @@ MODULES = (
     "accompany_ros.sim.base",
     "accompany_ros.sim.person",
     "accompany_ros.sim.places",
-    "accompany_ros.sim.runner",
+    "accompany_ros.harness.runner",
 )
 #: the mypyc group: one shared library for all of them
 GROUP = "accompany_ros._native"

@@ -5,7 +5,7 @@ and a model of the base (:class:`~accompany_ros.core.params.BaseParams`: wheel-s
 saturation, first-order lag ``lag_tau``, motor acceleration limits), and is given the
 person's poses over its horizon. Who gives them decides what it is:
 
-* the *bound* (``sim/bound.py``): the person's true future, read from the sim person
+* the *bound* (``harness/bound.py``): the person's true future, read from the sim person
   model: a clairvoyant planner, the best the robot's own physics allows within this
   cost, the reference the following methods are measured against;
 * the ``mpc`` following method (:class:`MPCFollower`): the future predicted from the

@@ -59,6 +59,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from accompany_ros.core.behaviour import acted_names
 from accompany_ros.core.controller import NO_OBSTACLES
+from accompany_ros.core.frames import FrameParams, Frames
 from accompany_ros.core.geometry import quaternion_from_yaw, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
@@ -77,7 +78,6 @@ from accompany_ros.nodes.common import (
     values,
 )
 from accompany_ros.runtime.estimator import EstimatorParams
-from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams

@@ -8,7 +8,7 @@ Inputs arrive as plain numbers with their stamps (s) and the clock reading ``now
   at its own stamp;
 * :meth:`Pipeline.on_person`: a person position, in the AmfiTrack receiver's frame on the
   robot, in odom, or in the VICON world; moved into odom with the fixed
-  :class:`~accompany_ros.runtime.frames.Frames` (and the robot pose at its stamp), gated,
+  :class:`~accompany_ros.core.frames.Frames` (and the robot pose at its stamp), gated,
   then tracked by the :class:`PersonEstimator`;
 * :meth:`Pipeline.on_robot_pose`: with ``external_pose``, the robot pose from motion
   capture (VICON world frame) replaces the odometry pose, which drifts; odometry then
@@ -52,11 +52,11 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.behaviour import BIT
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
+from accompany_ros.core.frames import FrameParams, Frames
 from accompany_ros.core.geometry import to_world
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams, PersonEstimator
-from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.runtime.supervisor import (

@@ -29,10 +29,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from accompany_ros.core.frames import FrameParams, Frames
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import BaseParams, param
 from accompany_ros.core.types import PersonState, Pose
-from accompany_ros.runtime.frames import FrameParams, Frames
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.places import Places
 from accompany_ros.sim.scenario import Scenario

@@ -49,7 +49,7 @@ from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.formation import blocked
 from accompany_ros.core.metrics import RETURN_HOLD, TrialVerdict, trial_verdict
 from accompany_ros.core.params import ControllerConfig
-from accompany_ros.sim.runner import InProcessRun
+from accompany_ros.harness.runner import InProcessRun
 from accompany_ros.sim.scenario import Scenario
 
 #: steps between snapshots of the obstacle-free walk

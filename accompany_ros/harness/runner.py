@@ -22,11 +22,11 @@ from numpy.typing import NDArray
 from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.behaviour import MODE_INDEX
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
+from accompany_ros.core.frames import FrameParams
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams
-from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception, predicted_discs
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams

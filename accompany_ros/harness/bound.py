@@ -1,7 +1,7 @@
 """The physical bound: the sampling MPC of :mod:`accompany_ros.core.planner` given the
 person's true future, in closed loop through the robot's own limiter and base.
 
-The same start pose, control rate, run length and log as :class:`~accompany_ros.sim.runner.InProcessRun`
+The same start pose, control rate, run length and log as :class:`~accompany_ros.harness.runner.InProcessRun`
 (so :meth:`Trajectory.metrics() <accompany_ros.core.trajectory.Trajectory.metrics>` counts
 T_uc by the same rule); what differs is only where the command comes from: no following
 law, no formation, avoidance or make-way rules, just the plan, through

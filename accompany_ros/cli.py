@@ -20,7 +20,8 @@ def build_parser() -> argparse.ArgumentParser:
         demo,
         faults,
         flood,
-        person_model,
+        person_fit,
+        real_walks,
         record_load,
         soak,
         step,
@@ -28,9 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
         sweep,
         tables,
         tune,
-        walks,
     )
-    from accompany_ros.evaluate import cli as eval_cli
+    from accompany_ros.evaluate import commands as eval_commands
 
     p = _Parser(prog="accompany", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -39,8 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
         dest="bench", required=True, parser_class=_Parser)
     tables.add_parsers(bsub)
     be = bsub.add_parser("eval", help="bag evaluation speed against rosbags' raw iteration")
-    eval_cli.add_bench_eval_arguments(be)
-    be.set_defaults(func=eval_cli.run_bench_eval)
+    eval_commands.add_bench_eval_arguments(be)
+    be.set_defaults(func=eval_commands.run_bench_eval)
     bl = bsub.add_parser("latency", help="person pose -> cmd_vel latency through the controller over DDS")
     bl.add_argument("--rate", type=float, default=100.0, help="person pose input rate (Hz)")
     bl.add_argument("--duration", type=float, default=10.0, help="measured seconds")
@@ -49,8 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     flood.add_flood_arguments(bsub.add_parser("flood", help="the control loop's rate while its inputs are flooded"))
     record_load.add_record_arguments(bsub.add_parser("record", help="what the recorder keeps at multiples of the demo's rates"))
     faults.add_faults_arguments(bsub.add_parser("faults", help="fault sweep: dropout, latency and noise vs clean"))
-    walks.add_walks_arguments(bsub.add_parser("walks", help="real pedestrian walks: admittance vs PID vs VSM"))
-    person_model.add_person_model_arguments(bsub.add_parser(
+    real_walks.add_walks_arguments(bsub.add_parser("walks", help="real pedestrian walks: admittance vs PID vs VSM"))
+    person_fit.add_person_model_arguments(bsub.add_parser(
         "person-model", help="a person's speeds, accelerations, walk-offs and reach from ETH/UCY files"))
     soak.add_soak_arguments(bsub.add_parser("soak", help="long full-graph run: memory growth, dropped cycles"))
     step.add_step_arguments(bsub.add_parser("step", help="in-process runner cost per control step (us)"))
@@ -62,8 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_sweep_arguments(sub.add_parser(
         "sweep", help="controller parameters x scenarios x seeds in-process: metrics, Parquet, trade-off plot"))
     ev = sub.add_parser("eval", help="the paper's metrics, plots and a report from rosbag2 bags")
-    eval_cli.add_eval_arguments(ev)
-    ev.set_defaults(func=eval_cli.run_eval)
+    eval_commands.add_eval_arguments(ev)
+    ev.set_defaults(func=eval_commands.run_eval)
     dm = sub.add_parser("demo", help="the full ROS graph on the figure-8 with posts, recorded and evaluated")
     demo.add_demo_arguments(dm)
     dm.set_defaults(func=demo.run_demo)
@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--markdown", action="store_true", help="print the table of docs/behaviour.md")
     rl.set_defaults(func=_rules)
     bag = sub.add_parser("bag", help="bag maintenance")
-    eval_cli.add_bag_arguments(bag.add_subparsers(dest="bag", required=True, parser_class=_Parser))
+    eval_commands.add_bag_arguments(bag.add_subparsers(dest="bag", required=True, parser_class=_Parser))
     return p
 
 

@@ -57,7 +57,7 @@ def _named(path: str) -> Scenario:
 
 
 def _track(track: int, side: str) -> Scenario:
-    from accompany_ros.bench.walks import track_scenario
+    from accompany_ros.bench.real_walks import track_scenario
 
     f = PEDESTRIANS / "crowds_zara01.txt"
     if not f.is_file():

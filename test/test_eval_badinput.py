@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg
 
 from accompany_ros.evaluate import EvalOptions, evaluate_bag
-from accompany_ros.evaluate.cli import add_eval_arguments, run_eval
+from accompany_ros.evaluate.commands import add_eval_arguments, run_eval
 from accompany_ros.evaluate.synth import Topic, long_run, our_topics, typestore, write_bag
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bags"

@@ -14,8 +14,8 @@ import pytest
 
 from accompany_ros.evaluate import EvalOptions, evaluate_bag
 from accompany_ros.evaluate import source as source_mod
-from accompany_ros.evaluate.bench import killed_copy
-from accompany_ros.evaluate.cli import add_eval_arguments, run_eval
+from accompany_ros.evaluate.commands import add_eval_arguments, run_eval
+from accompany_ros.evaluate.speed import killed_copy
 from accompany_ros.evaluate.synth import (
     T0_NS,
     Templates,

@@ -15,8 +15,8 @@ import matplotlib.image as mpimg
 import pytest
 
 from accompany_ros.evaluate import EvalOptions, evaluate_bag
-from accompany_ros.evaluate.bench import run as bench_run
-from accompany_ros.evaluate.cli import add_bag_arguments, add_eval_arguments, run_eval
+from accompany_ros.evaluate.commands import add_bag_arguments, add_eval_arguments, run_eval
+from accompany_ros.evaluate.speed import run as bench_run
 from accompany_ros.evaluate.synth import long_run, our_topics, write_bag
 
 

@@ -33,6 +33,9 @@ ALLOWED = {
 }
 ROS_LAYERS = {"nodes", "bench"}
 TOP_LEVEL = {"__init__.py", "cli.py", "__main__.py"}
+#: module names that may repeat: the same role in different rooms (following/vsm.py and
+#: avoidance/vsm.py, each layer's errors)
+ROLE_TWINS = {"__init__", "vsm", "errors"}
 
 
 def _layer(path: Path) -> str:
@@ -148,6 +151,18 @@ def test_compile_list_needs_only_the_standard_library() -> None:
     """setup.py reads core/_compiled.py before anything is installed."""
     for mod in _imports(PKG / "core" / "_compiled.py"):
         assert mod.split(".")[0] in sys.stdlib_module_names, f"core/_compiled.py imports {mod}"
+
+
+def test_no_two_modules_share_a_name() -> None:
+    """A module name says what it holds: none repeats (but role twins), none is named like a room."""
+    seen: dict[str, list[str]] = {}
+    for p in _modules():
+        seen.setdefault(p.stem, []).append(str(p.relative_to(PKG)))
+    repeated = {k: v for k, v in seen.items() if len(v) > 1 and k not in ROLE_TWINS}
+    assert not repeated, f"modules sharing a name: {repeated}"
+    rooms = {p.parent.name for p in _modules() if p.name == "__init__.py"}
+    like_a_room = [str(p.relative_to(PKG)) for p in _modules() if p.stem in rooms]
+    assert not like_a_room, f"modules named like a package: {like_a_room}"
 
 
 def test_direction_check_catches_an_upward_import(tmp_path: Path) -> None:

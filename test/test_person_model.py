@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from accompany_ros import cli
-from accompany_ros.bench.person_model import person_model_files
+from accompany_ros.bench.person_fit import person_model_files
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.evaluate import person_model as pm
 from accompany_ros.sim.person import STANDING, WALKING

@@ -13,7 +13,7 @@ from accompany_ros.core.avoidance.bd import MAX_ACTIVE, BDAvoider
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import BDParams, ControllerConfig, ParameterError, build
 from accompany_ros.core.types import PersonState, Pose
-from accompany_ros.nodes.cdr import CdrError, pose_array_xy
+from accompany_ros.nodes.pose_array import CdrError, pose_array_xy
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.runtime.supervisor import RUNNING, ClockWatchdog, StampGate, State, SupervisorParams, yaw_of

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from accompany_ros.bench import tables, walks
+from accompany_ros.bench import real_walks, tables
 from accompany_ros.core.config import default_config, parse_sets
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.geometry import wrap_array
@@ -23,8 +23,8 @@ from accompany_ros.sim.person import HEADING_STEP, MAX_TURN_RATE, TrackWalk
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario
 from accompany_ros.sim.world import SensorParams
 
-ZARA = walks.DEFAULT_FOLDER / "crowds_zara01.txt"
-HOTEL = walks.DEFAULT_FOLDER / "biwi_hotel.txt"
+ZARA = real_walks.DEFAULT_FOLDER / "crowds_zara01.txt"
+HOTEL = real_walks.DEFAULT_FOLDER / "biwi_hotel.txt"
 needs_data = pytest.mark.skipif(not ZARA.is_file() or not HOTEL.is_file(), reason="shared pedestrian data missing")
 
 
@@ -48,7 +48,7 @@ def test_track_heading_turns_at_a_human_rate_and_holds_while_standing() -> None:
 
 @needs_data
 def test_selection_reads_only_the_motion() -> None:
-    assert (len(walks.select_tracks(HOTEL)), len(walks.select_tracks(ZARA))) == (10, 86)
+    assert (len(real_walks.select_tracks(HOTEL)), len(real_walks.select_tracks(ZARA))) == (10, 86)
 
 
 def _engage(ctrl: AccompanyController, person: PersonState) -> None:
@@ -241,35 +241,35 @@ def test_bench_walks_missing_data_is_one_line_and_exit_2(tmp_path: Any) -> None:
 def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
     # two hotel tracks in a file of their own keep this fast; the full bench is a benchmark
     data = np.loadtxt(HOTEL)
-    keep = walks.select_tracks(HOTEL)[:1]
+    keep = real_walks.select_tracks(HOTEL)[:1]
     f = tmp_path / "two.txt"
     np.savetxt(f, data[np.isin(data[:, 1], keep)], fmt="%.2f", delimiter="\t")
-    assert walks.WALKS_METHODS == ("admittance", "pid", "vsm", "mpc")
-    res = walks.walks([f], default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
+    assert real_walks.WALKS_METHODS == ("admittance", "pid", "vsm", "mpc")
+    res = real_walks.walks([f], default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
     assert res["tracks"] == 1 and len(res["runs"]) == 4 and len(res["bound_runs"]) == 2
     bound = res["bound"]
-    for m in ("vsm", "mpc", walks.BOUND):
-        s = res["methods"][m] if m != walks.BOUND else bound
+    for m in ("vsm", "mpc", real_walks.BOUND):
+        s = res["methods"][m] if m != real_walks.BOUND else bound
         assert s["runs"] == 2 and 0.0 <= s["t_uc_zero_frac"] <= 1.0
         assert set(s["e_rms_median"]) == {"rho", "alpha", "beta"} and set(s["v_rms_median"]) == {"v", "w"}
         assert s["min_person_distance"] > 0.0
         assert sum(s["t_uc_by_situation"].values()) == pytest.approx(s["t_uc_sum"], abs=1e-9)
         assert 0.0 <= s["t_uc_far"] <= s["t_uc_sum"] + 1e-9 and s["far_excess_median"] >= 0.0
         assert 0.5 < s["time_in_band_frac"] <= 1.0  # the approach from 2 m is out of the band
-        if m != walks.BOUND:
+        if m != real_walks.BOUND:
             assert s["gap_to_bound"] == pytest.approx(s["t_uc_sum"] - bound["t_uc_sum"])
     assert all(r["max_person_distance"] >= r["min_person_distance"] for r in res["runs"])
     by_side = {r["side"]: r["t_uc"] for r in res["bound_runs"]}
     assert all(r["t_uc_bound"] == by_side[r["side"]] for r in res["runs"])
     # the bound adds keys only: a method's figures are those of a run without it
-    alone = walks.walks([f], default_config(), "truth", workers=1, methods=("vsm",))
+    alone = real_walks.walks([f], default_config(), "truth", workers=1, methods=("vsm",))
     assert "bound" not in alone and "gap_to_bound" not in alone["methods"]["vsm"]
     with_bound = {k: v for k, v in res["methods"]["vsm"].items() if k != "gap_to_bound"}
     assert alone["methods"]["vsm"] == with_bound
     assert [{k: v for k, v in r.items() if k != "t_uc_bound"} for r in res["runs"] if r["method"] == "vsm"] == \
         alone["runs"]
-    text = walks.format_walks(res)
-    assert "gap to bound" in text and "time in band" in text and walks.BOUND in text
+    text = real_walks.format_walks(res)
+    assert "gap to bound" in text and "time in band" in text and real_walks.BOUND in text
 
 
 def test_table3_reports_the_steady_reduction() -> None:
@@ -302,8 +302,8 @@ def test_out_of_band_time_is_split_by_what_the_person_does() -> None:
     lag = np.where(t < 3.0, 0.5, 0.0)  # in the band but behind its place (alpha) until 3 s
     a = heading + math.pi / 2 + lag
     robot = np.column_stack([person[:, 0] + rho * np.cos(a), person[:, 1] + rho * np.sin(a), heading])
-    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
-    parts = walks.situations(tr)
+    tr = real_walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    parts = real_walks.situations(tr)
     assert parts == pytest.approx({"approach": 1.0, "standing": 1.0, "turning": 1.0, "walking": 1.0}, abs=0.02)
     assert sum(parts.values()) == pytest.approx(tr.metrics().t_uc, abs=1e-9)
 
@@ -319,8 +319,8 @@ def test_too_far_counts_lagging_not_intruding() -> None:
     rho[(t >= 5.0) & (t < 6.0)] = 1.35
     rho[(t >= 10.0) & (t < 10.5)] = 0.5
     robot = np.column_stack([person[:, 0], person[:, 1] + rho, np.zeros(len(t))])
-    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
-    t_far, farthest = walks.too_far(tr)
+    tr = real_walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    t_far, farthest = real_walks.too_far(tr)
     assert t_far == pytest.approx(1.0, abs=0.02)
     assert tr.metrics().t_uc == pytest.approx(1.5, abs=0.02)
     assert farthest == pytest.approx(1.35)

@@ -1,6 +1,6 @@
 """Streaming read of the topics the metrics need into plain numpy arrays.
 
-Raw messages are buffered per topic and decoded CHUNK at a time (``cdr.decode``), so
+Raw messages are buffered per topic and decoded CHUNK at a time (``bulk_decode.decode``), so
 memory holds at most CHUNK raw messages per topic plus the decoded columns (a stamp, a
 frame index and two or three doubles per message), never a list of message objects.
 """
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.evaluate import cdr
+from accompany_ros.evaluate import bulk_decode
 from accompany_ros.evaluate.errors import EvalError
 from accompany_ros.evaluate.source import READ_ERRORS, Source, _why
 
@@ -23,10 +23,10 @@ CHUNK = 8192  # raw messages per topic decoded at once
 Array = NDArray[np.float64]
 
 KINDS: dict[str, dict[str, str]] = {
-    "person": cdr.POSE_TYPES,
-    "robot": cdr.POSE_TYPES,
-    "cmd": cdr.TWIST_TYPES,
-    "obstacles": cdr.OBSTACLE_TYPES,
+    "person": bulk_decode.POSE_TYPES,
+    "robot": bulk_decode.POSE_TYPES,
+    "cmd": bulk_decode.TWIST_TYPES,
+    "obstacles": bulk_decode.OBSTACLE_TYPES,
 }
 #: roles read message by message, not into a Stream: obstacle sets, the formation state and
 #: the behaviour layer's mode (both std_msgs/Header, the state in frame_id)
@@ -90,7 +90,7 @@ class _Buffer:
         self.topic, self.msgtype, self.kind = topic, msgtype, kind
         self.raws: list[bytes] = []
         self.times: list[int] = []
-        self.batches: list[tuple[NDArray[np.int64], cdr.Batch]] = []
+        self.batches: list[tuple[NDArray[np.int64], bulk_decode.Batch]] = []
         self.generic = 0
         self.bad = 0
         self.deser = deser
@@ -99,7 +99,7 @@ class _Buffer:
     def flush(self) -> None:
         if not self.raws:
             return
-        batch = cdr.decode(self.kind, self.raws, self.msgtype) if self.cdr else None
+        batch = bulk_decode.decode(self.kind, self.raws, self.msgtype) if self.cdr else None
         if batch is None:
             batch = self._generic()
             self.generic += len(self.raws)
@@ -108,12 +108,12 @@ class _Buffer:
             keep = ~batch.bad
             self.bad += int(np.sum(batch.bad))
             times = times[keep]
-            batch = cdr.Batch(None if batch.stamp_ns is None else batch.stamp_ns[keep], batch.frame,
+            batch = bulk_decode.Batch(None if batch.stamp_ns is None else batch.stamp_ns[keep], batch.frame,
                               batch.frame_idx[keep], batch.values[keep], batch.child)
         self.batches.append((times, batch))
         self.raws, self.times = [], []
 
-    def _generic(self) -> cdr.Batch:
+    def _generic(self) -> bulk_decode.Batch:
         n = len(self.raws)
         twist = self.kind.startswith("twist")
         values = np.empty((n, 2 if twist else 3))
@@ -138,11 +138,11 @@ class _Buffer:
             else:
                 pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
                 q = pose.orientation
-                yaw = cdr.yaw_of(np.array([[q.x, q.y, q.z, q.w]]))[0]
+                yaw = bulk_decode.yaw_of(np.array([[q.x, q.y, q.z, q.w]]))[0]
                 values[i] = (pose.position.x, pose.position.y, yaw)
                 child = child or getattr(msg, "child_frame_id", None)
         stamped = self.kind not in ("twist",)
-        return cdr.Batch(stamps if stamped else None, list(names) or [""], idx, values, child, bad)
+        return bulk_decode.Batch(stamps if stamped else None, list(names) or [""], idx, values, child, bad)
 
     def stream(self) -> Stream:
         self.flush()

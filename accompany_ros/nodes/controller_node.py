@@ -64,7 +64,6 @@ from accompany_ros.core.geometry import quaternion_from_yaw, yaw_from_quaternion
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig, ParameterError, build
 from accompany_ros.core.types import Pose
-from accompany_ros.nodes.cdr import CdrError, pose_array_xy
 from accompany_ros.nodes.common import (
     RELIABLE_QOS,
     accept_ints_for_floats,
@@ -77,6 +76,7 @@ from accompany_ros.nodes.common import (
     stamp_to_sec,
     values,
 )
+from accompany_ros.nodes.pose_array import CdrError, pose_array_xy
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
@@ -182,7 +182,7 @@ class ControllerNode(Node):
         self._mode, self._acted, self._diag_acted = "", 0, 0
         self.create_subscription(PoseStamped, person_topic, self._on_person, qos_profile_sensor_data)
         self.create_subscription(Odometry, odom_topic, self._on_odom, RELIABLE_QOS)
-        # raw: decoded with numpy in bounded time (nodes/cdr.py), not one object per pose
+        # raw: decoded with numpy in bounded time (nodes/pose_array.py), not one object per pose
         self.create_subscription(PoseArray, obstacles_topic, self._on_obstacles, qos_profile_sensor_data, raw=True)
         if scan_topic:
             self.create_subscription(LaserScan, scan_topic, self._on_scan, qos_profile_sensor_data)

@@ -68,7 +68,7 @@ from accompany_ros.sim.person import (
     figure8_points,
     read_tracks,
 )
-from accompany_ros.sim.walks import PausedWalk, waypoint_path
+from accompany_ros.sim.waypoints import PausedWalk, waypoint_path
 
 
 class ScenarioError(AccompanyError):

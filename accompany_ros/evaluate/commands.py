@@ -167,7 +167,7 @@ def add_bench_eval_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_bench_eval(args: argparse.Namespace) -> int:
-    from accompany_ros.evaluate import bench
+    from accompany_ros.evaluate import speed
 
     if not (args.duration > 1.0):
         print(f"accompany bench eval: --duration must exceed 1 s, got {args.duration}", file=sys.stderr)
@@ -175,8 +175,8 @@ def run_bench_eval(args: argparse.Namespace) -> int:
     if not (0.0 <= args.zero_tail < 1e6):
         print(f"accompany bench eval: --zero-tail must be 0 to 1e6 MB, got {args.zero_tail}", file=sys.stderr)
         return 2
-    res = bench.run(args.duration, args.keep, args.zero_tail)
-    print(bench.to_json(res) if args.json else bench.to_text(res))
+    res = speed.run(args.duration, args.keep, args.zero_tail)
+    print(speed.to_json(res) if args.json else speed.to_text(res))
     return 0
 
 

@@ -143,7 +143,7 @@ def run(duration: float, keep: Path | None = None, zero_tail_mb: float = 0.0) ->
             jobs.append((ZERO_TAIL, killed_copy(path, killed, zero_tail_mb)[0]))
         measures = {}
         for mode, bag in jobs:
-            out = subprocess.run([sys.executable, "-m", "accompany_ros.evaluate.bench", mode, str(bag)],
+            out = subprocess.run([sys.executable, "-m", "accompany_ros.evaluate.speed", mode, str(bag)],
                                  check=True, capture_output=True, text=True)
             d = json.loads(out.stdout)
             measures[mode] = Measure(d["mode"], d["messages"], d["seconds"], d["peak_rss_mb"])

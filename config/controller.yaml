@@ -79,7 +79,7 @@ controller:
       side_after: 3.0  # s, own slot blocked this long (other side free) -> change side
       tandem_distance: 1.0  # m, distance behind the person along their trail in tandem
       shift_time: 2.5  # s, time the target takes from beside to behind and back
-    give_way:  # stepping out of a walker's way (accompany_ros/core/giveway.py)
+    give_way_bystander:  # stepping out of a bystander's way (accompany_ros/core/give_way_bystander.py)
       enabled: true  # step out of the way of a walker predicted to walk into the robot
       horizon: 2.5  # s, a walker counts when contact is predicted within this time
       margin: 0.15  # m, free space kept from a walker's path beyond contact
@@ -87,10 +87,11 @@ controller:
       speed: 1.0  # m/s, top speed of the step aside
       reverse_speed: 1.0  # m/s, top reverse speed while giving way (0 = never reverse)
       hold: 0.5  # s, keep giving way this long after the walker is no longer on a collision course
-      person: true  # make way for the accompanied person when their own walk would run into the robot (core/makeway.py)
-      person_horizon: 1.2  # s, how far ahead the person's walk and the robot's command are followed
-      person_margin: 0.05  # m, act when the person would come within intimate_radius + this
-      person_clear: 0.15  # m, distance beyond intimate_radius + this counts for nothing more
+    give_way_companion:  # out of the accompanied person's own way (accompany_ros/core/give_way_companion.py)
+      enabled: true  # make way for the accompanied person when their own walk would run into the robot
+      horizon: 1.2  # s, how far ahead the person's walk and the robot's command are followed
+      margin: 0.05  # m, act when the person would come within intimate_radius + this
+      clear: 0.15  # m, distance beyond intimate_radius + this counts for nothing more
     estimator:  # the person tracker (accompany_ros/runtime/estimator.py); rule switches as accompany rules lists them
       accel_sigma: 1.5  # m/s^2, white-acceleration noise of the walk model
       meas_sigma: 0.03  # m, largest position noise the filters assume

@@ -19,7 +19,7 @@ from accompany_ros.core import behaviour, motion
 from accompany_ros.core.behaviour import BIT, FACTS, MODES, RULES, mode_of, paper_literal, without
 from accompany_ros.core.config import default_config
 from accompany_ros.core.inner_loop import HOLD_SPEED
-from accompany_ros.core.params import ControllerConfig, GiveWayParams, RulesParams, config_dir, flatten
+from accompany_ros.core.params import ControllerConfig, GiveWayBystanderParams, RulesParams, config_dir, flatten
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import Pose
 from accompany_ros.harness.runner import run_sensed, run_sensing
@@ -82,8 +82,8 @@ WHERE: dict[str, tuple[Any, str]] = {
     "arc_cap": (lambda: _named("suite/l_turn_corridor.yaml"), "truth"),
     # a standing person walks off; the follower turns on the spot and falls behind
     "anticipate": (lambda: _track(16, "left"), "truth"),
-    "give_way": (lambda: _named("oncoming_walkers.yaml"), "truth"),
-    "make_way": (lambda: _named("straight_right.yaml"), "truth"),
+    "give_way_bystander": (lambda: _named("oncoming_walkers.yaml"), "truth"),
+    "give_way_companion": (lambda: _named("straight_right.yaml"), "truth"),
     "step_back": (lambda: _script("step_back"), "truth"),
 }
 #: rules that are off in the shipped configuration (measured, kept behind their switch)
@@ -133,7 +133,7 @@ def test_one_set_of_standing_and_walking_thresholds() -> None:
     assert HOLD_SPEED == motion.STANDING and sim_person.STANDING == motion.STANDING
     assert sim_person.WALKING == motion.WALKING
     assert EstimatorParams().heading_speed == motion.STANDING
-    assert GiveWayParams().min_speed == motion.WALKING == PerceptionParams().moving_speed
+    assert GiveWayBystanderParams().min_speed == motion.WALKING == PerceptionParams().moving_speed
     # no module but core/motion.py writes a speed threshold of its own
     for path in PKG.rglob("*.py"):
         if path.name == "motion.py":
@@ -220,8 +220,8 @@ def test_paper_literal_runs_no_rule() -> None:
 
 def test_modes_follow_the_declared_precedence() -> None:
     every, facts = sum(BIT.values()), sum(FACTS.values())
-    assert mode_of(every, facts) == "giving_way"
-    assert mode_of(BIT["make_way"] | BIT["step_back"], facts) == "making_way"
+    assert mode_of(every, facts) == "giving_way_bystander"
+    assert mode_of(BIT["give_way_companion"] | BIT["step_back"], facts) == "giving_way_companion"
     assert mode_of(BIT["step_back"], facts) == "stepping_back"
     assert mode_of(BIT["closing_cap"], facts) == "tandem"
     assert mode_of(0, facts & ~FACTS["forced"]) == "side_change"

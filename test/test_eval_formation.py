@@ -56,7 +56,7 @@ def test_time_per_mode_read_from_the_behaviour_topic(tmp_path: Path, post_on_pat
     assert res.ok and res.metrics is not None, res.problems
     want = {k: v for k, v in post_on_path.time_per_mode().items() if v > 0.0}
     got = res.metrics["time_per_mode"]
-    assert set(got) == set(want) and {"giving_way", "tandem", "beside"} <= set(got)
+    assert set(got) == set(want) and {"giving_way_bystander", "tandem", "beside"} <= set(got)
     for k, v in want.items():
         assert got[k] == pytest.approx(v, abs=0.02)
 

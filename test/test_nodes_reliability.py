@@ -277,7 +277,7 @@ def test_safety_parameters_are_not_remote_controllable_and_brakes_cannot_be_conf
             results = {}
             for name, value in [("safety.enabled", False), ("safety.person_min", 0.0), ("limits.v_max", 5.0),
                                 ("limits.a_max", 0.0), ("limits.a_max", 3.0), ("safety.decel", 10.0),
-                                ("give_way.reverse_speed", 5.0)]:
+                                ("give_way_bystander.reverse_speed", 5.0)]:
                 fut = setp.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
                 end = time.monotonic() + 10.0
                 while not fut.done() and time.monotonic() < end:

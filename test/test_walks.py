@@ -163,7 +163,7 @@ def test_a_person_stepping_back_is_accompanied_backwards_where_their_facing_is_k
     assert m.t_uc == 0.0 and log.alpha_d is None
     assert np.min(_rho(log)) >= 0.9
     assert np.min(log.cmd[:, 0]) < -0.3  # it did reverse, at about the person's pace
-    assert np.min(log.cmd[:, 0]) >= -default_config().give_way.reverse_speed - 1e-9
+    assert np.min(log.cmd[:, 0]) >= -default_config().give_way_bystander.reverse_speed - 1e-9
 
 
 def test_the_robot_reverses_only_from_beside_a_person_stepping_back() -> None:

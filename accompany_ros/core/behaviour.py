@@ -19,7 +19,7 @@ Stages, in the order one control step runs them:
     (then the avoidance term, the command limiter and the safety limiter, the last word)
 
 A switch is ``rules.<name>`` (a bool, read-only at run time like ``limits.*``) unless the
-rule had one before (``formation.enabled``, ``give_way.*``, ``target_margin``, the
+rule had one before (``formation.enabled``, ``give_way_*.enabled``, ``target_margin``, the
 estimator's windows): then that parameter, with its off value. :func:`paper_literal`
 switches every rule off: what is left is the paper's law with its limits.
 
@@ -105,12 +105,12 @@ RULES: tuple[Rule, ...] = (
          "a turn beyond w_max keeps its arc in the band's outer half (slower)"),
     Rule("anticipate", "shape", "core/anticipation.py",
          "replace the command where another keeps the band better over the person's plausible futures"),
-    Rule("give_way", "override", "core/giveway.py",
-         "step out of the lane of a walker on a collision course (may reverse)",
-         "give_way.enabled", False),
-    Rule("make_way", "override", "core/makeway.py",
+    Rule("give_way_bystander", "override", "core/give_way_bystander.py",
+         "step out of the lane of a bystander on a collision course (may reverse)",
+         "give_way_bystander.enabled", False),
+    Rule("give_way_companion", "override", "core/give_way_companion.py",
          "make way for the accompanied person's own walk into the robot",
-         "give_way.person", False),
+         "give_way_companion.enabled", False),
     Rule("step_back", "override", "core/controller.py",
          "beside a person who steps back, step back with them"),
 )
@@ -123,8 +123,8 @@ BIT = {r.name: 1 << i for i, r in enumerate(RULES)}
 #: is the step's mode. A condition is a rule that acted (its name) or a fact of the step
 #: (:data:`FACTS`); "" always holds.
 MODE_TABLE: tuple[tuple[str, str], ...] = (
-    ("giving_way", "give_way"),
-    ("making_way", "make_way"),
+    ("giving_way_bystander", "give_way_bystander"),
+    ("giving_way_companion", "give_way_companion"),
     ("stepping_back", "step_back"),
     ("tandem", "forced"),  # a forced formation: tandem, or the way back beside
     ("side_change", "side_changed"),  # at the step the side changed

@@ -35,10 +35,10 @@ from accompany_ros.core.following.pid import pid_follow
 from accompany_ros.core.following.vsm import vsm_follow
 from accompany_ros.core.formation import Formation
 from accompany_ros.core.geometry import to_body, wrap
-from accompany_ros.core.giveway import GiveWay
+from accompany_ros.core.give_way_bystander import GiveWayBystander
+from accompany_ros.core.give_way_companion import GiveWayCompanion
 from accompany_ros.core.inner_loop import STAND_DECEL, InnerLoop
 from accompany_ros.core.limits import Limiter
-from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.motion import STANDING, WALKING
 from accompany_ros.core.native import mypyc_attr
@@ -116,17 +116,18 @@ class ControlOutput:
     avoiding: bool
     forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
     side: str = "left"  # the side the robot walks on now
-    yielding: bool = False  # giving way to a walker (core/giveway.py): may reverse (to the safety limiter's bound)
-    making_way: bool = False  # out of the person's own way (core/makeway.py): see SafetyLimiter's making_way
+    giving_way_bystander: bool = False  # core/give_way_bystander.py: may reverse (to the safety limiter's bound)
+    giving_way_companion: bool = False  # out of the person's own way (core/give_way_companion.py): see SafetyLimiter
     mode: str = "beside"  # what the robot is doing (core/behaviour.py MODES)
     acted: int = 0  # the rules that acted at this step, core/behaviour.py BIT per rule
 
     @property
     def formation(self) -> str:
-        """The formation state as the node publishes it (``~/formation``): ``giving_way``,
+        """The formation state as the node publishes it (``~/formation``): ``giving_way``
+        (to a bystander),
         ``forced`` (tandem or the way back beside) or ``beside``; anything but
         ``beside`` counts as forced (t_forced)."""
-        return "giving_way" if self.yielding else "forced" if self.forced else "beside"
+        return "giving_way" if self.giving_way_bystander else "forced" if self.forced else "beside"
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
@@ -141,8 +142,10 @@ class AccompanyController:
         self.limiter = Limiter(cfg.limits, accel_limit)
         self.bd = BDAvoider(cfg.bd)
         self.formation = Formation(cfg.formation, cfg.side, cfg.rho_d, cfg.robot_radius)
-        self.give_way = GiveWay(cfg.give_way, cfg.robot_radius, cfg.intimate_radius, cfg.limits.w_max)
-        self.make_way = MakeWay(cfg.give_way, cfg.limits, cfg.intimate_radius, cfg.robot_radius)
+        self.give_way_bystander = GiveWayBystander(cfg.give_way_bystander, cfg.robot_radius, cfg.intimate_radius,
+                                                   cfg.limits.w_max)
+        self.give_way_companion = GiveWayCompanion(cfg.give_way_companion, cfg.limits, cfg.intimate_radius,
+                                                   cfg.robot_radius)
         self.anticipation = Anticipation(cfg.limits, cfg.rho_d)
         # APF and VSM with a committed side: the side per obstacle is BD's rule (self.bd keeps it)
         self._committed = (cfg.avoidance == "apf" and cfg.apf.committed_side) or \
@@ -168,8 +171,8 @@ class AccompanyController:
         self.inner.reset()
         self.limiter.prev = None
         self.bd.reset()
-        self.give_way.reset()
-        self.make_way.reset()
+        self.give_way_bystander.reset()
+        self.give_way_companion.reset()
         self.anticipation.reset()
         # the robot is still where it was; a side asked for and not yet reached is taken now
         self.formation.reset(self.formation.pending or self.side)
@@ -191,7 +194,8 @@ class AccompanyController:
 
         The stages of core/behaviour.py, in its order: side, target (formation, the
         avoidance's obstacles, target shaping), follow (the method and its rules), shape
-        (closing_cap, arc_cap, anticipate), override (give_way > make_way > step_back), then the
+        (closing_cap, arc_cap, anticipate), override (give_way_bystander >
+        give_way_companion > step_back), then the
         avoidance term and the command limiter. Each rule that acts sets its bit in
         ``acted``.
         """
@@ -221,7 +225,7 @@ class AccompanyController:
             acted |= BIT["formation"]
         xd, xd_vel = target.pose, target.velocity
         # the give-way decision reads the unshaped X_d; it is applied in the override stage
-        give_way = self.give_way.step(t, robot, robot_vel, person, xd, movers, obstacles)
+        bystander = self.give_way_bystander.step(t, robot, robot_vel, person, xd, movers, obstacles)
         every_obstacle = obstacles
         if rules.relevant_obstacles:
             obstacles = self.formation.relevant(obstacles, robot, person)
@@ -302,34 +306,33 @@ class AccompanyController:
         if first:
             self.limiter.reset(*robot_vel)
 
-        # --- override, in precedence order: a walker's give-way, then the person's own walk
-        # into the robot (core/makeway.py), then the step back ---------------------------------
+        # --- override, in precedence order: giving way to a bystander, then to the person's own
+        # walk into the robot (core/give_way_companion.py), then the step back ----------------------
         reverse = None
-        made = None if give_way is not None else self.make_way(dt, robot, robot_vel, person, v0 + dv, w0 + dw,
-                                                                 self.limiter.prev or robot_vel, xd, xd_vel,
-                                                                 every_obstacle)
-        if give_way is not None:  # a walker is on a collision course: their way first
-            v0, w0, dv, dw = give_way[0], give_way[1], 0.0, 0.0
-            reverse = -cfg.give_way.reverse_speed
-            acted |= BIT["give_way"]
-        elif made is not None:
-            v0, w0, dv, dw = made[0], made[1], 0.0, 0.0
-            acted |= BIT["make_way"]
+        companion = None if bystander is not None else self.give_way_companion(
+            dt, robot, robot_vel, person, v0 + dv, w0 + dw, self.limiter.prev or robot_vel, xd, xd_vel, every_obstacle)
+        if bystander is not None:  # a bystander is on a collision course: their way first
+            v0, w0, dv, dw = bystander[0], bystander[1], 0.0, 0.0
+            reverse = -cfg.give_way_bystander.reverse_speed
+            acted |= BIT["give_way_bystander"]
+        elif companion is not None:
+            v0, w0, dv, dw = companion[0], companion[1], 0.0, 0.0
+            acted |= BIT["give_way_companion"]
         elif rules.step_back and self._beside(*zeta(robot, person)[:2]) and stepping_back(robot, person):
             v0, w0 = self._step_back(robot, xd, xd_vel, person)
-            reverse = -cfg.give_way.reverse_speed
+            reverse = -cfg.give_way_bystander.reverse_speed
             acted |= BIT["step_back"]
-        self.formation.give_way(t, give_way is not None)
+        self.formation.give_way_bystander(t, bystander is not None)
         v, w = self.limiter(v0 + dv, w0 + dw, dt, reverse)
-        avoiding = dv != 0.0 or dw != 0.0 or give_way is not None
+        avoiding = dv != 0.0 or dw != 0.0 or bystander is not None
         if avoiding:
             self._t_avoided = t
         facts = (FACTS["forced"] if target.tandem or target.forced else 0) | \
             (FACTS["side_changed"] if changed else 0) | (FACTS["standing"] if standing else 0) | \
             (FACTS["engaged"] if self.engaged else 0)
         mode = mode_of(acted, facts)
-        return ControlOutput(v, w, xd, ref, force, sigma, avoiding, target.forced or give_way is not None,
-                             self.side, give_way is not None, made is not None, mode, acted)
+        return ControlOutput(v, w, xd, ref, force, sigma, avoiding, target.forced or bystander is not None,
+                             self.side, bystander is not None, companion is not None, mode, acted)
 
     def request_side(self, side: str) -> bool:
         """A new side at run time: round the person's back (rule side_change_behind, with
@@ -351,7 +354,7 @@ class AccompanyController:
         """Step back beside a person who steps back: a companion beside someone who steps
         back steps back too. The robot, which otherwise never reverses beside a person
         (``limits.v_min`` 0), backs along its heading at the desired pose's speed plus
-        K_pv times the error along it, down to ``give_way.reverse_speed``, and holds the
+        K_pv times the error along it, down to ``give_way_bystander.reverse_speed``, and holds the
         person's heading; the same for every method, and the safety limiter caps it for
         what is behind. Only from beside them (``_beside``): reversing from ahead or
         behind is no step beside anyone, and brought VSM's robot close to a person walking

@@ -312,8 +312,8 @@ class Formation:
         self.pending = side
         self.tandem, self.forced, self.t_beside = True, True, None
 
-    def give_way(self, t: float, active: bool) -> None:
-        """The controller is giving way to a walker (:mod:`accompany_ros.core.giveway`):
+    def give_way_bystander(self, t: float, active: bool) -> None:
+        """The controller is giving way to a bystander (:mod:`accompany_ros.core.give_way_bystander`):
         forced from then on, and the way back beside after it counts as after tandem."""
         if active:
             self.forced, self.t_beside = True, None

@@ -204,8 +204,8 @@ class FormationParams:
 
 
 @dataclasses.dataclass(frozen=True)
-class GiveWayParams:
-    """Giving way to a walker on a collision course (core/giveway.py)."""
+class GiveWayBystanderParams:
+    """Giving way to a bystander on a collision course (core/give_way_bystander.py)."""
 
     enabled: bool = param(True, "step out of the way of a walker predicted to walk into the robot")
     horizon: float = param(2.5, "a walker counts when contact is predicted within this time", "s", 0.0, 10.0)
@@ -215,14 +215,18 @@ class GiveWayParams:
     reverse_speed: float = param(1.0, "top reverse speed while giving way (0 = never reverse)", "m/s", 0.0, 5.0)
     hold: float = param(0.5, "keep giving way this long after the walker is no longer on a collision course", "s",
                         0.0, 10.0)
-    person: bool = param(True, "make way for the accompanied person when their own walk would run into the robot "
-                         "(core/makeway.py)")
-    person_horizon: float = param(1.2, "how far ahead the person's walk and the robot's command are followed", "s",
-                                  0.1, 5.0)
-    person_margin: float = param(0.05, "act when the person would come within intimate_radius + this", "m",
-                                 0.0, 2.0)
-    person_clear: float = param(0.15, "distance beyond intimate_radius + this counts for nothing more", "m",
-                                0.0, 2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class GiveWayCompanionParams:
+    """Giving way to the companion, the accompanied person, when their own walk would run
+    into the robot (core/give_way_companion.py)."""
+
+    enabled: bool = param(True, "make way for the accompanied person when their own walk would run into the robot")
+    horizon: float = param(1.2, "how far ahead the person's walk and the robot's command are followed", "s",
+                           0.1, 5.0)
+    margin: float = param(0.05, "act when the person would come within intimate_radius + this", "m", 0.0, 2.0)
+    clear: float = param(0.15, "distance beyond intimate_radius + this counts for nothing more", "m", 0.0, 2.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,7 +284,8 @@ class ControllerConfig:
     apf: APFParams = dataclasses.field(default_factory=APFParams)
     vsm_avoid: VSMAvoidParams = dataclasses.field(default_factory=VSMAvoidParams)
     formation: FormationParams = dataclasses.field(default_factory=FormationParams)
-    give_way: GiveWayParams = dataclasses.field(default_factory=GiveWayParams)
+    give_way_bystander: GiveWayBystanderParams = dataclasses.field(default_factory=GiveWayBystanderParams)
+    give_way_companion: GiveWayCompanionParams = dataclasses.field(default_factory=GiveWayCompanionParams)
     rules: RulesParams = dataclasses.field(default_factory=RulesParams)
     mpc: MPCParams = dataclasses.field(default_factory=MPCParams)
 

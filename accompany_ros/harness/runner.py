@@ -145,7 +145,7 @@ class InProcessRun:
         v, w = out.v, out.w
         if self.safety is not None:
             present = obstacles if self.env.places.static else self.env.present(t, pose, robot.v)
-            v, w = self.safety(v, w, self.dt, pose, ps, present, making_way=out.making_way)
+            v, w = self.safety(v, w, self.dt, pose, ps, present, giving_way_companion=out.giving_way_companion)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out),

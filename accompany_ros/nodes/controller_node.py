@@ -8,7 +8,7 @@ from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
 Topic names are relative (``human/pose``, ``odom``, ``obstacles``, ``cmd_vel``), so
 ``--ros-args -r __ns:=/robot1`` puts a whole robot under a namespace; ``/diagnostics``
 stays absolute, as the ROS convention wants one aggregated stream (the status names the
-node's fully qualified name). ``safety.*``, ``limits.*``, ``give_way.*``, the radii
+node's fully qualified name). ``safety.*``, ``limits.*``, ``give_way_bystander.*``, ``give_way_companion.*``, the radii
 (``robot_radius``, ``obstacle_radius``, ``intimate_radius``), the watchdogs and
 ``estimator.*`` are read-only after start (docs/robot.md lists what stays writable).
 
@@ -114,7 +114,7 @@ RATE_WINDOW = 20
 #: controller's clearances are built on, and the rate (the limiter's stopping speed assumes
 #: safety.reaction_time, 0.15 s, covers a control period; the floor is 1.9 Hz)
 #: (docs/robot.md lists what stays writable and why)
-READ_ONLY = ("limits.", "safety.", "give_way.", "rules.", "robot_radius", "obstacle_radius", "intimate_radius", "rate_hz")
+READ_ONLY = ("limits.", "safety.", "give_way_bystander.", "give_way_companion.", "rules.", "robot_radius", "obstacle_radius", "intimate_radius", "rate_hz")
 
 
 class ControllerNode(Node):

@@ -37,7 +37,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.giveway import closest_approach
+from accompany_ros.core.give_way_bystander import closest_approach
 from accompany_ros.core.motion import WALKING
 from accompany_ros.core.params import param
 from accompany_ros.core.types import Pose

@@ -389,7 +389,7 @@ class Pipeline:
         else:
             present = self.current_obstacles(now, robot, predicted=False)
             v, w = self.safety(v, w, dt, robot, person, present, braking=out is None,
-                               making_way=out is not None and out.making_way)
+                               giving_way_companion=out is not None and out.giving_way_companion)
         self.sup.published(v, w)
         if out is not None:
             self.last_out = out

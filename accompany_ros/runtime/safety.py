@@ -11,7 +11,7 @@ Two rules, applied after the controller (and after the stop ramp) in this order:
    robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
    creates motion (reversing away is the controller's business), and objects behind
    the direction of motion do not limit it. The one exception: while the controller
-   makes way for the person (core/makeway.py) the person does not cap the command.
+   gives way to the person (core/give_way_companion.py) the person does not cap the command.
    That command was chosen because it keeps more distance from their walk than
    stopping does, and stopping is all this rule could do. Obstacles still cap it.
 2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
@@ -161,22 +161,22 @@ class SafetyLimiter:
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
                  obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False,
-                 making_way: bool = False) -> tuple[float, float]:
-        """``making_way``: the controller is moving out of the person's own way
-        (core/makeway.py), with a command chosen to keep more distance over its look
+                 giving_way_companion: bool = False) -> tuple[float, float]:
+        """``giving_way_companion``: the controller is moving out of the person's own way
+        (core/give_way_companion.py), with a command chosen to keep more distance over its look
         ahead than stopping would: the person does not cap it (obstacles still do)."""
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
         if self.p.enabled:
-            v = self._clearance(v, robot, person, obstacles, making_way)
+            v = self._clearance(v, robot, person, obstacles, giving_way_companion)
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
         return self.limit(v, w, dt, braking)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
-                   obstacles: NDArray[np.float64], making_way: bool = False) -> float:
+                   obstacles: NDArray[np.float64], giving_way_companion: bool = False) -> float:
         p = self.p
         hx, hy = math.cos(robot.th), math.sin(robot.th)
         cap = math.inf
@@ -190,7 +190,7 @@ class SafetyLimiter:
             toward = 0.0
             if p.person_motion and dist > 1e-9:
                 toward = max(-(dx * person.vx + dy * person.vy) / dist, 0.0)
-            c = math.inf if making_way else self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
+            c = math.inf if giving_way_companion else self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
             if c < cap:
                 cap, limiting = c, "person"
         for ox, oy, r in obstacles:

@@ -1,4 +1,4 @@
-"""Giving way to a walker on a collision course (core/giveway.py): the rule alone, and
+"""Giving way to a bystander on a collision course (core/give_way_bystander.py): the rule alone, and
 closed loop with a replayed (non-reactive) walker who walks straight at the robot."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from accompany_ros.core.giveway import PERSON_MARGIN, GiveWay, closest_approach
-from accompany_ros.core.params import ControllerConfig, GiveWayParams
+from accompany_ros.core.give_way_bystander import PERSON_MARGIN, GiveWayBystander, closest_approach
+from accompany_ros.core.params import ControllerConfig, GiveWayBystanderParams
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.harness.runner import run
@@ -21,8 +21,8 @@ NONE = np.zeros((0, 3))
 STANDING = PersonState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _rule() -> GiveWay:
-    return GiveWay(GiveWayParams(), robot_radius=0.3, person_min=0.45, w_max=2.0)
+def _rule() -> GiveWayBystander:
+    return GiveWayBystander(GiveWayBystanderParams(), robot_radius=0.3, person_min=0.45, w_max=2.0)
 
 
 def test_closest_approach_of_a_head_on_walker() -> None:
@@ -52,7 +52,7 @@ def test_steps_out_of_the_lane_clear_of_the_person() -> None:
     walker = np.array([[2.5, 1.0, -1.2, 0.0, 0.25]])  # contact in 1.6 s
     cmd = gw.step(0.0, robot, (0.0, 0.0), STANDING, robot, walker, NONE)
     assert cmd is not None and gw.active
-    keep = 0.25 + 0.3 + GiveWayParams().margin
+    keep = 0.25 + 0.3 + GiveWayBystanderParams().margin
     assert gw._side is not None and gw._side != 0
     ep = gw._way_out(robot, walker, np.array([keep]), gw._side, gw._squeeze, gw._reverse)
     assert ep is not None and abs(ep[1] - 1.0) >= keep
@@ -68,7 +68,7 @@ def test_a_post_on_the_way_out_sends_it_the_other_way() -> None:
     gw = _rule()
     assert gw.step(0.0, robot, (0.0, 0.0), far_person, robot, walker, NONE) is not None
     first = gw._side
-    keep = np.array([0.25 + 0.3 + GiveWayParams().margin])
+    keep = np.array([0.25 + 0.3 + GiveWayBystanderParams().margin])
     ep = gw._way_out(robot, walker, keep, first or 0, gw._squeeze, gw._reverse)
     assert ep is not None
     gw = _rule()
@@ -96,7 +96,7 @@ def _standing_person_run(tmp: Path, walker_y: float, sensing: str, give_way: boo
         "pedestrians": [{"file": f.name, "ids": "all"}],
         "sensing": {"obstacles": sensing}}, tmp)
     cfg = ControllerConfig()
-    cfg = dataclasses.replace(cfg, give_way=dataclasses.replace(cfg.give_way, enabled=give_way))
+    cfg = dataclasses.replace(cfg, give_way_bystander=dataclasses.replace(cfg.give_way_bystander, enabled=give_way))
     return run(sc, cfg, safety=SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius))
 
 

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
-from accompany_ros.core.params import GiveWayParams
+from accompany_ros.core.params import GiveWayBystanderParams
 from accompany_ros.core.types import PersonState, Pose
 
 Array = NDArray[np.float64]
@@ -122,10 +122,10 @@ def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py:
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
-class GiveWay:
+class GiveWayBystander:
     """The give-way rule's state: the walker and side committed to (see the module docstring)."""
 
-    def __init__(self, p: GiveWayParams, robot_radius: float, person_min: float, w_max: float) -> None:
+    def __init__(self, p: GiveWayBystanderParams, robot_radius: float, person_min: float, w_max: float) -> None:
         self.p = p
         self.robot_radius = robot_radius
         self.person_min = person_min

@@ -1,4 +1,4 @@
-"""Making way for the accompanied person (core/makeway.py): the check alone, closed loop
+"""Giving way to the companion, the accompanied person (core/give_way_companion.py): the check alone, closed loop
 on a unicycle at the acceleration limits, through the controller on Table 3's start in
 the person's path, and the safety limiter's part."""
 
@@ -11,10 +11,10 @@ import numpy as np
 
 from accompany_ros.bench import tables
 from accompany_ros.core.config import default_config
+from accompany_ros.core.give_way_companion import GiveWayCompanion
 from accompany_ros.core.limits import Limiter
-from accompany_ros.core.makeway import MakeWay
 from accompany_ros.core.metrics import INTIMATE
-from accompany_ros.core.params import ControllerConfig, GiveWayParams, LimitParams
+from accompany_ros.core.params import ControllerConfig, GiveWayCompanionParams, LimitParams
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.harness.runner import run
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
@@ -23,8 +23,8 @@ NONE = np.zeros((0, 3))
 DT = 0.01
 
 
-def _rule() -> MakeWay:
-    return MakeWay(GiveWayParams(), LimitParams(), intimate_radius=INTIMATE, robot_radius=0.3)
+def _rule() -> GiveWayCompanion:
+    return GiveWayCompanion(GiveWayCompanionParams(), LimitParams(), intimate_radius=INTIMATE, robot_radius=0.3)
 
 
 def _closed_loop(person_y0: float, obstacles: np.ndarray, make_way: bool) -> tuple[float, float]:
@@ -77,8 +77,8 @@ def test_side_by_side_walking_and_the_robots_own_approach_are_left_alone() -> No
     # the closing is the robot's own and the safety limiter's to slow
     behind = Pose(-1.0, 0.0, 0.0)
     assert mw(DT, behind, (1.5, 0.0), person, 2.0, 0.0, (1.5, 0.0), target, (1.0, 0.0, 0.0), NONE) is None
-    off = dataclasses.replace(GiveWayParams(), person=False)
-    rule = MakeWay(off, LimitParams(), INTIMATE, 0.3)
+    off = dataclasses.replace(GiveWayCompanionParams(), enabled=False)
+    rule = GiveWayCompanion(off, LimitParams(), INTIMATE, 0.3)
     toward = PersonState(0.0, -1.0, math.pi / 2, 0.0, 1.2, 0.0)
     assert rule(DT, Pose(0.0, 0.0, 0.0), (0.0, 0.0), toward, 0.0, 0.0, (0.0, 0.0), target, (0.0, 1.2, 0.0),
                 NONE) is None
@@ -93,7 +93,7 @@ def test_table3_start_in_the_persons_path_stays_out_of_the_intimate_zone() -> No
         cfg = dataclasses.replace(default_config(), method=method, avoidance="none")
         assert run(scenario, cfg, accel_limit=False).metrics().min_person_distance >= INTIMATE, method
     pid = dataclasses.replace(default_config(), method="pid", avoidance="none")
-    off = dataclasses.replace(pid, give_way=dataclasses.replace(pid.give_way, person=False))
+    off = dataclasses.replace(pid, give_way_companion=dataclasses.replace(pid.give_way_companion, enabled=False))
     assert run(scenario, off, accel_limit=False).metrics().min_person_distance < INTIMATE
 
 
@@ -105,9 +105,9 @@ def test_the_limiter_lets_a_way_out_pass_but_still_stops_for_obstacles() -> None
     limiter.reset(1.0, 0.0)
     limiter(1.0, 0.0, DT, robot, person)
     assert limiter.status.limiting == "person" and limiter.status.v_cap < 0.5
-    v, _ = limiter(1.0, 0.0, DT, robot, person, making_way=True)
+    v, _ = limiter(1.0, 0.0, DT, robot, person, giving_way_companion=True)
     assert limiter.limiter.prev is not None and v == limiter.limiter.prev[0]
     assert limiter.status.v_cap == math.inf
     post = np.array([[0.5, 0.0, 0.1]])
-    limiter(1.0, 0.0, DT, robot, person, post, making_way=True)
+    limiter(1.0, 0.0, DT, robot, person, post, giving_way_companion=True)
     assert limiter.status.limiting == "obstacle" and limiter.status.v_cap < 0.5

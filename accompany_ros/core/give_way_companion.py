@@ -9,25 +9,25 @@ should not have to.
 
 The check, every control step:
 
-* the person walks on for ``give_way.person_horizon`` seconds, read two ways from the
+* the person walks on for ``give_way_companion.horizon`` seconds, read two ways from the
   same state, at their turn rate and straight on (a turn-rate estimate can be wrong
   either way);
 * the robot follows a command (v, w) from its measured velocity at the acceleration
   limits. The follower's command is judged as the limiter will pass it: inside the
   velocity box, never reversing;
 * it acts when both the follower's command and braking to a stop bring the two within
-  ``intimate_radius + give_way.person_margin``, centre to centre. Then it is the
+  ``intimate_radius + give_way_companion.margin``, centre to centre. Then it is the
   person's walk that closes the distance. Where braking alone keeps it, the robot's own
   approach is the safety limiter's to slow;
 * acting, it takes the command that keeps the most distance. The candidates are the
   follower's command and a dynamic window about the measured velocity: the speeds and
   turn rates the acceleration limits reach within WINDOW. Distance counts only up to
-  ``intimate_radius + give_way.person_clear``: beyond that every candidate is as good,
+  ``intimate_radius + give_way_companion.clear``: beyond that every candidate is as good,
   and the one that ends nearest where the follower's target (X_d) will be wins. Nearest
   the follower's command instead, a robot ahead of the person on their path kept
   walking ahead at their pace (the follower asked it to slow down, which the person's
   walk does not allow) and never reached its side. A command that comes within
-  giveway.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
+  give_way_bystander.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
   the last one toward the chosen candidate at the acceleration limits, so it stays
   continuous with the command limiter off (docs/tuning.md has what jumps cost). While
   it acts, the trigger is RELEASE farther out (hysteresis), and the safety limiter does
@@ -48,9 +48,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import walk_samples
-from accompany_ros.core.giveway import OBSTACLE_MARGIN
+from accompany_ros.core.give_way_bystander import OBSTACLE_MARGIN
 from accompany_ros.core.native import mypyc_attr
-from accompany_ros.core.params import GiveWayParams, LimitParams
+from accompany_ros.core.params import GiveWayCompanionParams, LimitParams
 from accompany_ros.core.types import PersonState, Pose
 
 #: prediction step, s
@@ -103,14 +103,14 @@ def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: 
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
-class MakeWay:
+class GiveWayCompanion:
     """Replace a follower command that the person's own walk would run into."""
 
-    def __init__(self, p: GiveWayParams, limits: LimitParams, intimate_radius: float, robot_radius: float) -> None:
+    def __init__(self, p: GiveWayCompanionParams, limits: LimitParams, intimate_radius: float, robot_radius: float) -> None:
         self.p = p
         self.limits = limits
-        self.trigger = intimate_radius + p.person_margin
-        self.clear = intimate_radius + p.person_clear
+        self.trigger = intimate_radius + p.margin
+        self.clear = intimate_radius + p.clear
         self.robot_radius = robot_radius
         self.active = False
 
@@ -126,19 +126,19 @@ class MakeWay:
         ``target_vel``."""
         p, lim = self.p, self.limits
         limit = self.trigger + (RELEASE if self.active else 0.0)
-        if not p.person or self._braking_clear(robot, vel, person, limit):
+        if not p.enabled or self._braking_clear(robot, vel, person, limit):
             self.active = False
             return None
         v = min(max(v, 0.0), lim.v_max)
         w = min(max(w, -lim.w_max), lim.w_max)
-        paths = person_paths(person, p.person_horizon)
+        paths = person_paths(person, p.horizon)
         # braking first: where it keeps the distance the follower's command is not looked at
         if self._closest(robot, vel, 0.0, 0.0, paths, [])[0] >= limit or \
                 self._closest(robot, vel, v, w, paths, [])[0] >= limit:
             self.active = False
             return None
         self.active = True
-        h = p.person_horizon
+        h = p.horizon
         gx, gy = target.x + target_vel[0] * h, target.y + target_vel[1] * h
         best: tuple[float, float] | None = None
         best_score = -math.inf
@@ -165,7 +165,7 @@ class MakeWay:
         within the sideways drift of its stopping turn, and the person within the sag of
         their turn off their straight path; the distance between the two segments, less
         both allowances, bounds the closest approach from below whatever the timing."""
-        lim, h = self.limits, self.p.person_horizon
+        lim, h = self.limits, self.p.horizon
         v0, w0 = vel[0], abs(vel[1])
         d_b = v0 * abs(v0) / (2.0 * lim.a_max)  # backward while reversing
         drift = abs(d_b) * min(w0 * w0 / (2.0 * lim.dw_max), math.pi)

@@ -14,10 +14,11 @@ import pytest
 from accompany_ros.bench import tables
 from accompany_ros.core.avoidance import clearance
 from accompany_ros.core.config import default_config
+from accompany_ros.core.limits import stopping_speed
 from accompany_ros.core.params import METHODS, LimitParams
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.harness.runner import run
-from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams, stopping_speed
+from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 
 CFG = default_config()
 SAFETY = SafetyParams()

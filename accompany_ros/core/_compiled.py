@@ -43,6 +43,7 @@ MODULES = (
     "accompany_ros.core.avoidance.bd",
     "accompany_ros.core.avoidance.apf",
     "accompany_ros.core.avoidance.vsm",
+    "accompany_ros.core.segments",
     "accompany_ros.core.formation",
     "accompany_ros.core.give_way_bystander",
     "accompany_ros.core.give_way_companion",

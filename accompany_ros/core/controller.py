@@ -38,7 +38,7 @@ from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.give_way_bystander import GiveWayBystander
 from accompany_ros.core.give_way_companion import GiveWayCompanion
 from accompany_ros.core.inner_loop import STAND_DECEL, InnerLoop
-from accompany_ros.core.limits import Limiter
+from accompany_ros.core.limits import Limiter, arc_speed, stopping_speed
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.motion import STANDING, WALKING
 from accompany_ros.core.native import mypyc_attr
@@ -100,7 +100,7 @@ def closing_cap(robot: Pose, ref_vel: tuple[float, float, float], e_x: float) ->
     it out of the comfort band. Near the point (for the PD, e_x below 2 STAND_DECEL /
     K_pv^2: 8 cm with the shipped K_pv) the law asks for less and the cap never acts."""
     v_ref = ref_vel[0] * math.cos(robot.th) + ref_vel[1] * math.sin(robot.th)
-    return v_ref + math.sqrt(2.0 * STAND_DECEL * max(e_x, 0.0))
+    return v_ref + stopping_speed(e_x, STAND_DECEL, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,7 +293,7 @@ class AccompanyController:
             # (slowed, a person turning into it came within 0.31 m); out of the band,
             # back into it (slowed, the paper-literal avoidance returned later)
             if rules.arc_cap and abs(w0) > cfg.limits.w_max and v0 > 0.0 and cfg.rho_d < rho < COMFORT_BAND[1]:
-                v0 *= cfg.limits.w_max / abs(w0)
+                v0 = arc_speed(v0, w0, cfg.limits.w_max)
                 acted |= BIT["arc_cap"]
         # the person's plausible futures (core/anticipation.py): once the robot has reached its
         # place (the approach is the follower's), not while an obstacle shapes the motion or

@@ -44,6 +44,7 @@ from accompany_ros.core.accompany import alpha_desired, predict_walk, slots, wal
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import FormationParams
+from accompany_ros.core.segments import point_segment, point_segment_distance
 from accompany_ros.core.types import PersonState, Pose
 
 #: the person's trail is kept at this spacing (m) ...
@@ -65,34 +66,20 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     ``clearance`` of the slot or of the segment person -> slot."""
     if len(obstacles) == 0:
         return np.zeros(len(slot_xy), dtype=bool)
-    if len(obstacles) == 1:  # the same arithmetic on 1-D arrays, without broadcasting's overhead
+    if len(obstacles) == 1:  # 1-D arrays, without broadcasting's overhead
         ox, oy, r = obstacles[0].tolist()
-        ax, ay = person_xy[:, 0], person_xy[:, 1]
-        abx, aby = slot_xy[:, 0] - ax, slot_xy[:, 1] - ay
-        den = np.maximum(abx * abx + aby * aby, 1e-12)
-        u = np.minimum(np.maximum(((ox - ax) * abx + (oy - ay) * aby) / den, 0.0), 1.0)
-        return np.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance
-    a = person_xy[:, None, :]
-    ab = (slot_xy - person_xy)[:, None, :]
-    c = obstacles[None, :, :2]
-    # ndarray methods and minimum/maximum for clip: the same reductions, less call overhead
-    den = np.maximum((ab * ab).sum(axis=2), 1e-12)
-    u = np.minimum(np.maximum(((c - a) * ab).sum(axis=2) / den, 0.0), 1.0)
-    near = a + u[:, :, None] * ab
-    d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
-    return (d < clearance).any(axis=1)
+        return point_segment_distance(ox, oy, person_xy[:, 0], person_xy[:, 1], slot_xy[:, 0], slot_xy[:, 1]) - r \
+            < clearance
+    d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], person_xy[:, None, 0],
+                               person_xy[:, None, 1], slot_xy[:, None, 0], slot_xy[:, None, 1]) - obstacles[None, :, 2]
+    return np.asarray((d < clearance).any(axis=1))
 
 
 def _segment_blocked(ax: float, ay: float, bx: float, by: float, obstacles: list[list[float]],
                      clearance: float) -> bool:
     """:func:`blocked` for one segment a -> b on plain floats."""
-    abx, aby = bx - ax, by - ay
-    den = abx * abx + aby * aby
-    den = den if den > 1e-12 else 1e-12
     for ox, oy, r in obstacles:
-        u = ((ox - ax) * abx + (oy - ay) * aby) / den
-        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
-        if math.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance:
+        if point_segment(ox, oy, ax, ay, bx, by) - r < clearance:
             return True
     return False
 
@@ -289,16 +276,9 @@ class Formation:
                        for o in obstacles.tolist()]
             return obstacles if all(touched) else obstacles[touched]
         path = np.array(pts)
-        a = path[:-1]
-        # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
-        # element-wise arithmetic as one segment at a time
-        ax, ay = a[:, :1], a[:, 1:]
-        e = path[1:] - a
-        ex, ey = e[:, :1], e[:, 1:]
-        den = np.maximum(ex * ex + ey * ey, 1e-12)
-        ox, oy = obstacles[None, :, 0], obstacles[None, :, 1]
-        u = np.clip(((ox - ax) * ex + (oy - ay) * ey) / den, 0.0, 1.0)
-        d = np.hypot(ox - (ax + u * ex), oy - (ay + u * ey)).min(axis=0)
+        # every (segment, obstacle) pair at once: (S, 1) against (1, N)
+        d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], path[:-1, :1], path[:-1, 1:],
+                                   path[1:, :1], path[1:, 1:]).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 

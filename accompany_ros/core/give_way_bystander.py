@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayBystanderParams
+from accompany_ros.core.segments import point_segment_distance
 from accompany_ros.core.types import PersonState, Pose
 
 Array = NDArray[np.float64]
@@ -111,14 +112,6 @@ def moving_approach(movers: Array, pose: Pose, vel: tuple[float, float], horizon
     ww = np.maximum(wx * wx + wy * wy, 1e-9)
     tc = np.clip(-(rx * wx + ry * wy) / ww, 0.0, horizon)
     return tc, np.hypot(rx + wx * tc, ry + wy * tc)
-
-
-def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
-    """Distance of points (px, py) to the segment a -> b."""
-    ex, ey = bx - ax, by - ay
-    den = max(ex * ex + ey * ey, 1e-12)
-    u = np.clip(((px - ax) * ex + (py - ay) * ey) / den, 0.0, 1.0)
-    return np.asarray(np.hypot(px - ax - u * ex, py - ay - u * ey))
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
@@ -267,14 +260,14 @@ class GiveWayBystander:
         ex, ey = ep
         if len(obstacles):
             o = self._static(np.asarray(obstacles, dtype=float), m)
-            d = _segment_distance(robot.x, robot.y, ex, ey, o[:, 0], o[:, 1]) - o[:, 2]
+            d = point_segment_distance(o[:, 0], o[:, 1], robot.x, robot.y, ex, ey) - o[:, 2]
             if np.any(d < self.robot_radius + OBSTACLE_MARGIN):
                 return False
         # the move there, and the point straight across the lane (a diff-drive base
         # turning on the way does not keep to the straight line), the person where they
         # will be when the robot gets there
         keep_person = self.person_min + (0.0 if squeeze else PERSON_MARGIN)
-        near = float(_segment_distance(robot.x, robot.y, ex, ey, np.array([person.x]), np.array([person.y]))[0])
+        near = float(point_segment_distance(np.array([person.x]), np.array([person.y]), robot.x, robot.y, ex, ey)[0])
         across = self._way_out(robot, m, keep, self._trial_side, squeeze, None) if self._trial_side else None
         if across is not None:
             t = math.hypot(across[0] - robot.x, across[1] - robot.y) / max(self.p.speed, 1e-3)
@@ -299,7 +292,7 @@ class GiveWayBystander:
             return obstacles
         walker = np.zeros(len(obstacles), dtype=bool)
         for x, y, vx, vy, _ in m.tolist():
-            d = _segment_distance(x, y, x + vx * self.p.horizon, y + vy * self.p.horizon, obstacles[:, 0], obstacles[:, 1])
+            d = point_segment_distance(obstacles[:, 0], obstacles[:, 1], x, y, x + vx * self.p.horizon, y + vy * self.p.horizon)
             walker |= d < SAME_WALKER
         return obstacles[~walker]
 

@@ -49,8 +49,10 @@ from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import walk_samples
 from accompany_ros.core.give_way_bystander import OBSTACLE_MARGIN
+from accompany_ros.core.limits import clamp, step_toward
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import GiveWayCompanionParams, LimitParams
+from accompany_ros.core.segments import point_segment
 from accompany_ros.core.types import PersonState, Pose
 
 #: prediction step, s
@@ -82,13 +84,6 @@ def person_paths(person: PersonState, horizon: float, step: float = STEP) -> lis
     return [turning, straight]
 
 
-def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
-    dx, dy = bx - ax, by - ay
-    dd = dx * dx + dy * dy
-    u = 0.0 if dd <= 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / dd, 0.0), 1.0)
-    return math.hypot(px - ax - u * dx, py - ay - u * dy)
-
-
 def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
                      dy: float) -> float:
     """Smallest distance between segments AB and CD (0 where they cross)."""
@@ -98,8 +93,8 @@ def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: 
     d3, d4 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
     if d1 * d2 < 0.0 and d3 * d4 < 0.0:
         return 0.0
-    return min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy),
-               _point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by))
+    return min(point_segment(ax, ay, cx, cy, dx, dy), point_segment(bx, by, cx, cy, dx, dy),
+               point_segment(cx, cy, ax, ay, bx, by), point_segment(dx, dy, ax, ay, bx, by))
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
@@ -129,8 +124,8 @@ class GiveWayCompanion:
         if not p.enabled or self._braking_clear(robot, vel, person, limit):
             self.active = False
             return None
-        v = min(max(v, 0.0), lim.v_max)
-        w = min(max(w, -lim.w_max), lim.w_max)
+        v = clamp(v, 0.0, lim.v_max)
+        w = clamp(w, -lim.w_max, lim.w_max)
         paths = person_paths(person, p.horizon)
         # braking first: where it keeps the distance the follower's command is not looked at
         if self._closest(robot, vel, 0.0, 0.0, paths, [])[0] >= limit or \
@@ -143,7 +138,7 @@ class GiveWayCompanion:
         best: tuple[float, float] | None = None
         best_score = -math.inf
         dv, dw = lim.a_max * WINDOW, lim.dw_max * WINDOW
-        grid = [(min(max(vel[0] + sv * dv, 0.0), lim.v_max), min(max(vel[1] + sw * dw, -lim.w_max), lim.w_max))
+        grid = [(clamp(vel[0] + sv * dv, 0.0, lim.v_max), clamp(vel[1] + sw * dw, -lim.w_max, lim.w_max))
                 for sv in STEPS for sw in STEPS]
         discs = [(float(o[0]), float(o[1]), float(o[2])) for o in obstacles]
         for cv, cw in [(v, w)] + grid:
@@ -155,9 +150,7 @@ class GiveWayCompanion:
             return v, w  # the follower's own command makes way: the person must not stop it
         # a step from the last command toward it at the acceleration limits: continuous,
         # whether or not the command limiter runs
-        step_v, step_w = lim.a_max * dt, lim.dw_max * dt
-        return (last[0] + min(max(best[0] - last[0], -step_v), step_v),
-                last[1] + min(max(best[1] - last[1], -step_w), step_w))
+        return step_toward(last[0], best[0], lim.a_max * dt), step_toward(last[1], best[1], lim.dw_max * dt)
 
     def _braking_clear(self, robot: Pose, vel: tuple[float, float], person: PersonState, limit: float) -> bool:
         """A cheap sufficient test that braking keeps ``limit`` (most steps end here):
@@ -184,12 +177,11 @@ class GiveWayCompanion:
         lim = self.limits
         x, y, th = robot.x, robot.y, robot.th
         v0, w0 = vel
-        dv, dw = v_cmd - v0, w_cmd - w0
         best = math.inf
         for k in range(len(paths[0])):
             t = STEP * (k + 1)
-            vk = v0 + math.copysign(min(abs(dv), lim.a_max * t), dv)
-            wk = w0 + math.copysign(min(abs(dw), lim.dw_max * t), dw)
+            vk = step_toward(v0, v_cmd, lim.a_max * t)
+            wk = step_toward(w0, w_cmd, lim.dw_max * t)
             th += wk * STEP
             x += vk * math.cos(th) * STEP
             y += vk * math.sin(th) * STEP

@@ -44,7 +44,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.limits import Limiter
+from accompany_ros.core.limits import Limiter, clamp, ramp, stopping_speed
 from accompany_ros.core.params import LimitParams, param
 from accompany_ros.core.types import PersonState, Pose
 
@@ -81,14 +81,6 @@ class SafetyStatus:
     clearance_person: float  # centre distance minus person_min (m)
     clearance_obstacle: float  # smallest edge clearance minus obstacle_min (m)
     scaled: bool  # the clearance rule changed v
-
-
-def stopping_speed(gap: float, decel: float, reaction_time: float) -> float:
-    """Largest speed from which ``v t_r + v^2/(2 a) <= gap`` (0 when there is no gap)."""
-    if gap <= 0.0:
-        return 0.0
-    at = decel * reaction_time
-    return -at + math.sqrt(at * at + 2.0 * decel * gap)
 
 
 class SafetyLimiter:
@@ -140,10 +132,10 @@ class SafetyLimiter:
         t = 0.0 if t < 0.0 else t + dt
         s = min(t / self.p.resume_ramp, 1.0)
         lim = self.limits
-        v_cap = v0 + s * (max(lim.v_max, -lim.v_min) - v0)
-        w_cap = w0 + s * (lim.w_max - w0)
-        v = min(max(v, -v_cap), v_cap)
-        w = min(max(w, -w_cap), w_cap)
+        v_cap = ramp(v0, max(lim.v_max, -lim.v_min), s)
+        w_cap = ramp(w0, lim.w_max, s)
+        v = clamp(v, -v_cap, v_cap)
+        w = clamp(w, -w_cap, w_cap)
         self._ramp = None if s >= 1.0 else (t, v0, w0)
         return v, w
     def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:

@@ -1,35 +1,15 @@
-"""``accompany bench walks``: every real pedestrian walk of a set of ETH/UCY files,
-admittance against PID and VSM following, side by side.
+"""``accompany bench walks``: every real pedestrian walk of a set of ETH/UCY files, each
+following method side by side on the same tracks.
 
-Selection: every track with at least MIN_DURATION of track and MIN_WALKED of walking
-(the length of its 2.5 Hz steps faster than ``sim.person.STANDING``); the rule reads
-only the motion, never a track id, and the same configuration runs every track (no
-per-track tuning). Each track runs on both sides with the robot starting ROBOT_OFFSET
-beside the person, facing their first walking direction, for each method, through the
-chosen sensing (default ``vicon``: the sim world's pose source into the robot's runtime
-pipeline; ``truth``: the true person state into the controller). A run lasts the
-track plus the runner's 5 s after the person's last sample.
-
-Per method: the fraction of runs with T_uc 0, summed T_uc, the closest approach to the
-person over all runs, the medians of the per-run E_RMS and V_RMS, the worst runs
-(most T_uc, then closest approach) named by file, track and side, and where the summed
-T_uc comes from (:func:`situations`: the approach, a standing person, a turning person,
-or plain walking), so that a change to the controller shows which situation it helped,
-and how much of it the robot spent too far from the person (:func:`too_far`: lagging
-beyond the band's 1.2 m, not intruding within 0.6 m), with the median of how far beyond
-1.2 m the runs that lagged got. ``time_in_band_frac`` (every method): the mean over runs
-of each run's share of time inside the band, sum of the sample durations with
-0.6 m <= rho <= 1.2 m over the run's duration, counted from the first sample (the
-approach from ROBOT_OFFSET included, unlike T_uc), as Follow-Bench's TinTPerson counts
-the time in the target zone.
-
-The methods are admittance, PID, VSM and ``mpc`` (core/planner.py, the person's future
-predicted at constant speed and turn rate). ``--bound`` adds the physical bound: the
-same sampling MPC given the person's true future (harness/bound.py), through the robot's own
-limiter and base from the same start, once per track and side. Each run gets
-``t_uc_bound`` (that track and side's bound T_uc), each method ``gap_to_bound`` (its
-summed T_uc minus the bound's), and ``bound`` holds the bound's own summary (and
-``bound_runs`` its runs).
+Every track with enough walking (MIN_DURATION of track and MIN_WALKED walked; the rule
+reads only the motion, never a track id) runs on both sides, the robot starting
+ROBOT_OFFSET beside the person, for each method (admittance, PID, VSM, ``mpc``), through
+the chosen sensing (default ``vicon``: the robot's own chain; ``truth``: the true person
+state), with one configuration for every track. Per method it reports how often T_uc is
+0 and its sum, the closest approach, the medians of E_RMS and V_RMS, the worst runs,
+where the T_uc comes from (:func:`situations`, :func:`too_far`) and the time in the
+band. ``--bound`` adds the physical bound (harness/bound.py) and each method's gap to it.
+docs/modules.md (bench walks) defines each figure.
 """
 
 from __future__ import annotations

@@ -1,37 +1,18 @@
 """``accompany sweep SPEC.yaml``: controller parameters x scenarios x seeds, in-process runs.
 
-A spec::
+A spec names the scenarios (shipped names, files, or ``table4:K``: the figure-8 with
+Table 4's K-th post), the parameters (dotted names of config/controller.yaml: a list is a
+grid axis, a scalar is fixed, ``{uniform: [lo, hi]}`` / ``{loguniform: [lo, hi]}`` are
+drawn when ``samples`` is given), the seeds, and optionally the sensor and a duration cap
+(docs/modules.md, sweep, has the schema). Every point (parameter set, scenario, seed) runs
+the shipped configuration with its values on top, validated before anything runs,
+through the robot's pipeline (a sensor) or on the true person (``truth``); a point with
+obstacles also gets Table 4's P_fail verdict.
 
-    scenarios: [figure8, straight_left]     # shipped names, scenario files, or table4:K
-    params: {admittance.k_xy: [0.5, 1.0]}   # dotted names as in config/controller.yaml:
-                                            #   a list is a grid axis, a scalar is fixed,
-                                            #   {uniform: [lo, hi]} / {loguniform: [lo, hi]}
-                                            #   are drawn when ``samples`` is given
-    seeds: [0, 1, 2]
-    samples: 20          # optional: draw 20 parameter sets instead of the full grid
-    sample_seed: 0       # optional: the draw's seed (default 0)
-    sensor: vicon        # optional: truth | amfitrack | vicon, or a mapping of sensor
-                         #   parameters ({source: vicon, dropout: 0.1}); default vicon (what the robot has)
-    duration: 20.0       # optional: cap every scenario at this many seconds
-
-Every point is (parameter set, scenario, seed). The parameters are the shipped
-``config/controller.yaml`` with the point's values on top, validated by
-:func:`accompany_ros.core.params.build` before anything runs. With a sensor the point runs
-:func:`~accompany_ros.harness.runner.run_sensed` (the person seen through that pose source, the
-robot's whole pipeline; the seed draws the sensor's noise and faults); with ``truth`` it
-runs :func:`~accompany_ros.harness.runner.run` on the true person, where the seed changes
-nothing (kept as a column so specs stay uniform). ``table4:K`` is the figure-8 with one
-post at Table 4's K-th random placement (``accompany bench table4 --seed 1``, placed for
-the shipped rho_d so the post does not move with a swept parameter); a point with
-obstacles also gets the P_fail verdict (``failed``: a contact, or no return to the side
-within Table 4's time).
-
-Results: with ``--out DIR`` each finished point is a row in ``DIR/part-*.parquet``
-(written every FLUSH_PERIOD s and on Ctrl-C, so an interrupt loses only the points still
-running); a rerun of the same spec skips every point already in DIR (a point is known by
-the hash of its parameters, scenario, seed, sensor and duration cap). ``DIR/tradeoff.png``
-plots each parameter set's mean V_RMS (v) against its P_fail (when the points have
-obstacles) or its mean T_uc, with the Pareto front (lowest on both) marked.
+With ``--out DIR`` each finished point is a row in ``DIR/part-*.parquet``, flushed every
+FLUSH_PERIOD s and on Ctrl-C; a rerun skips the points already there (each known by a
+hash of its inputs), and ``DIR/tradeoff.png`` plots V_RMS against P_fail or T_uc with the
+Pareto front marked.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``accompany bench tune-avoidance``: the same automatic tuning for every avoidance method.
 
-Equal budget (issue 14, item 6). Each of BD, APF and VSM avoidance gets
+An equal budget: each of BD, APF and VSM avoidance gets
 
 * the generic help BD has: a side committed per obstacle (BD's own rule; APF and VSM
   with ``committed_side: true``) and the pose loop's target shaped on that side

@@ -1,41 +1,19 @@
-"""Admittance outer loop (eq 6-10).
+"""Admittance outer loop (eq 6-10): the reference X_u the inner loop tracks.
 
-Reading of eq 10 implemented here (the recommended one of paper-notes section 3):
-(X_e, X_e') is the filter's own state. It is initialised from the measured robot state
-(X_e = X_r - X_d, X_e' = X_r' - X_d', so the reference starts where the robot is and
-moves as it moves) and from then on integrated, never re-measured:
+Reading of eq 10 (paper-notes section 3): (X_e, X_e') is the filter's own state,
+initialised from the measured robot (the reference starts where the robot is and moves
+as it moves) and from then on integrated, never re-measured:
 
     X_e''  = M^-1 (F - B X_e' - K X_e)
     X_e'  += X_e'' T            (semi-implicit Euler: velocity first, as eq 10 prints)
     X_e   += X_e' T
     X_u    = X_d + X_e
 
-The force F is eq 7-8 on x and y only, evaluated at the filter's own pose X_u = X_d + X_e
-(the pose the admittance model describes), not at the measured robot. With X_e
-re-measured every step the two are the same point; with X_e as the filter's state, the
-measured robot would feed the inner loop's tracking error back into the filter: the
-force is one-sided and steep just inside rho_d (5 N/m against k = 1 N/m), so a robot
-that wobbles about rho_d under sensing noise, or swerves toward the person round an
-obstacle, charges X_e outward and the reference then needs seconds to come back
-(docs/tuning.md has the measurement). The robot is
-kept out of the intimate zone by tracking a reference that the force keeps out of it,
-and by the safety limiter.
-
-The reference is held within reach of the band (:meth:`AdmittanceFilter.confine`, applied
-by the controller while no obstacle shapes the motion): never farther from the person
-than the outer half of the comfort band, (rho_d + 1.2 m) / 2, or than the robot already
-is. The filter is critically damped at 1 rad/s, so after an approach or a swing of the
-person's direction its reference trails X_d by tenths of a metre for a second or two;
-where the robot, faster than its reference (an approach that cut inside the band, a
-bend), was already inside the band, tracking that reference led it out again. The
-bound moves the filter's own state (position onto the circle, the outward velocity
-relative to the person removed), so the filter carries on from a reference inside the
-band instead of winding up outside it; from a robot outside the band the bound is the
-robot's own distance, so the approach keeps the filter's smooth start at the robot.
-
-:func:`accompany_ros.core.stability.stable_step` gives the exact stability bound of this
-update (T omega_n < 2 without damping); the tests check it against the control rate,
-including the stiffening the force adds inside rho_d.
+The force F (eq 7-8, on x and y only) is evaluated at the filter's own pose X_u, not at
+the measured robot, so the inner loop's tracking error never feeds back into the
+filter. :meth:`AdmittanceFilter.confine` holds the reference within reach of the comfort
+band. :func:`accompany_ros.core.stability.stable_step` is the update's exact stability
+bound. docs/modules.md (admittance) has the reasons.
 """
 
 from __future__ import annotations

@@ -1,34 +1,19 @@
 """Formation change: beside the person where there is room, behind them (tandem) where
 there is not, and which side to walk on. The one home of these rules.
 
-The paper's controller is the default: in open space the robot walks beside the person
-at X_d (eq 4) and nothing here acts. Each control step :meth:`Formation.update` looks at
-the *slot*, the side-by-side pose X_d, over the next ``lookahead`` seconds of the
-person's predicted walk (constant speed and turn rate, :func:`accompany.predict_walk`):
+In open space the robot walks beside the person at X_d (eq 4, the paper) and nothing
+here acts. Each step :meth:`Formation.update` checks the *slot* X_d over the next
+``lookahead`` seconds of the person's predicted walk: it is blocked when an obstacle disc
+comes within ``robot_radius + margin`` of the slot, of the line person -> slot or of the
+line robot -> slot. Blocked anywhere ahead, the target moves within ``shift_time`` round
+the person's back to their own trail ``tandem_distance`` behind them; free over the
+whole lookahead for ``hold`` seconds, it comes back beside. With the robot's side
+blocked where the slot is now for ``side_after`` and the other side free for ``hold``,
+it comes back beside on the other side, round the person's back (:func:`choose_side`).
 
-* the slot is **blocked** when an obstacle (post, wall point, bystander, as discs) comes
-  within ``robot_radius + margin`` of the slot centre, or of the straight line from the
-  person to the slot, or (now) of the line from the robot to the slot (the robot has to
-  get there past it): too narrow a corridor, a doorway, a post on the robot's path,
-  people walking toward the pair;
-* **beside -> tandem** as soon as the slot is blocked anywhere within the lookahead: the
-  target moves, within ``shift_time``, round the person's back (polar: bearing and
-  distance from the person blend) to the point of the person's own trail
-  ``tandem_distance`` behind them (a robot following in their footsteps goes where they
-  could go, round an L-turn too). A target jumping there made the robot, which cannot
-  reverse, turn away and drive a loop;
-* **tandem -> beside** once the slot has been free over the whole lookahead for
-  ``hold`` seconds (hysteresis: a corridor of posts does not make it switch every post);
-* **side change** (:func:`choose_side`): while in tandem because the robot's side has
-  been blocked where the slot is now (not just ahead: a post on the path blocks the
-  lookahead for seconds, the slot itself only while passing it) for ``side_after``
-  seconds and the other side has been free over the lookahead for ``hold``,
-  the robot comes back beside on the other side. It goes there from behind the person,
-  so it changes side round their back, never across their front.
-
-``forced`` is true from the change to tandem until the robot is back beside (inside
-the comfort band, at most RETURN_TIME after the change back), so the metrics can tell
-time out of the band that the place forced from time the controller failed.
+``forced`` is true from the change to tandem until the robot is back beside, so the
+metrics can tell time out of the band that the place forced from time the controller
+failed. docs/modules.md (formation) has the reasons for each rule.
 """
 
 from __future__ import annotations

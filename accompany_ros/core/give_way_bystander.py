@@ -1,39 +1,22 @@
-"""Giving way to a walker on a collision course: step aside, stop, or back off.
+"""Giving way to a bystander on a collision course: step aside, stop, or back off.
 
-A bystander who walks into a robot standing still is still a collision: the robot should
-have moved. Avoidance terms steer a moving robot round what is ahead of it; they do
-nothing for a walker coming at a robot that has stopped, or from the side, and a
-replayed (non-reactive) pedestrian never swerves. This rule is about people only
-(movers, rows (x, y, vx, vy, r), slower than ``min_speed`` are not walkers), and it acts
-on their predicted paths, not on any one place:
+A walker who walks into a robot standing still is still a collision. Avoidance terms
+steer a moving robot round what is ahead of it; they do nothing for a walker coming at
+a robot that has stopped, or from the side, and a replayed pedestrian never swerves.
+This rule is about people only (movers faster than ``min_speed``, rows (x, y, vx, vy,
+r)) and acts on their predicted paths:
 
-* **on a collision course**: going on at its current speed and turn rate, the robot's
-  closest approach to a walker (constant velocity, :func:`arc_approach`) comes
-  within ``keep = r_walker + r_robot + margin`` (centre to centre) within ``horizon``;
-* **way out**: the walker's path is a lane ``keep`` wide on either side of the line
-  through them along their velocity. The robot's way out is the nearest point outside
-  the lane (RELEASE beyond it) straight across the lane from where it is, on either
-  side. A side is refused when the straight move there passes a post or wall point,
-  when the way out lies in another walker's lane (reached within OTHERS_HORIZON
-  horizons: the robot waits there), or when the move, or the point straight across the
-  lane (a base turning on the way does not keep to the diagonal) against where the
-  person will be by then, comes within ``person_min + PERSON_MARGIN`` of them. Of the sides left the robot takes the one it reaches first
-  (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
-  backward). Already outside the lane it keeps the person's pace along the lane (a
-  pair gives way together; never across it, so it waits for a walker crossing ahead,
-  and only onto ground no walker's lane takes within ``horizon``). Walking on toward a
-  walker, the way out keeps ``margin`` twice (the closing speed is both speeds). With both sides refused it backs off along the walker's
-  direction, and with that refused too it stops;
-* the side (and forward or backward) is chosen once per walker and kept, like BD's
-  passing side (a side that flips midway walks the robot back into the lane), as long
-  as its way out stays free by the rules above (a walker who swerves the same way);
-* **release**: the walker has passed (their closest approach to the standing robot is
-  behind them), or neither the robot standing where it is nor its desired pose
-  (walking on with the person) is in their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
+* on a collision course (:func:`arc_approach` within ``r_walker + r_robot + margin``
+  inside ``horizon``) the robot heads for the nearest way out of the walker's lane that
+  keeps clear of posts, of the companion and of other walkers' lanes, on the side it
+  reaches first, forward or (``reverse_speed`` > 0) backward; with no side free it backs
+  off along the walker's direction, and failing that stops;
+* the side is chosen once per walker and kept while its way out stays free;
+* it lets go once the walker has passed or nobody is in their way, ``hold`` later.
 
-While it acts the controller publishes this command instead of the follower's (the
-formation counts the time as forced, and the way back beside as for tandem); the
-command limiter lets it reverse up to ``reverse_speed`` (the follower never reverses).
+While it acts its command replaces the follower's (the formation counts the time as
+forced), and the command limiter lets it reverse up to ``reverse_speed``.
+docs/modules.md (giving way to a bystander) has each condition in full.
 """
 
 from __future__ import annotations

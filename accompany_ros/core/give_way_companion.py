@@ -1,42 +1,20 @@
-"""Making way for the accompanied person: a short look ahead at the follower's command.
+"""Giving way to the companion, the accompanied person: a short look ahead at the
+follower's command.
 
 The follower tracks a place beside the person, and nothing in it moves the robot out of
-the person's own way. A person who turns into the robot's side, or walks off from a
-stand toward it, meets a robot that holds, slows down for a place that has swung behind
-it, or turns on the spot. The safety limiter only slows the robot's own motion toward
-the person; it never creates motion. A replayed person never swerves, and a real one
-should not have to.
+the person's own way: a person who turns into the robot's side, or walks off from a
+stand toward it, meets a robot that holds or turns on the spot, and the safety limiter
+only slows the robot. Every step the person walks on for ``horizon`` seconds (at their
+turn rate, and straight on) and the robot follows the follower's command, or brakes, at
+the acceleration limits. When both bring the two within ``intimate_radius + margin``,
+the rule takes, of the follower's command and a dynamic window about the measured
+velocity, the one that keeps the most distance (counted up to ``intimate_radius +
+clear``; ties go to the one ending nearest X_d; obstacle contact scores lowest) and
+steps toward it at the acceleration limits. While it acts the trigger is RELEASE
+farther out, and the safety limiter does not cap the command for the person.
 
-The check, every control step:
-
-* the person walks on for ``give_way_companion.horizon`` seconds, read two ways from the
-  same state, at their turn rate and straight on (a turn-rate estimate can be wrong
-  either way);
-* the robot follows a command (v, w) from its measured velocity at the acceleration
-  limits. The follower's command is judged as the limiter will pass it: inside the
-  velocity box, never reversing;
-* it acts when both the follower's command and braking to a stop bring the two within
-  ``intimate_radius + give_way_companion.margin``, centre to centre. Then it is the
-  person's walk that closes the distance. Where braking alone keeps it, the robot's own
-  approach is the safety limiter's to slow;
-* acting, it takes the command that keeps the most distance. The candidates are the
-  follower's command and a dynamic window about the measured velocity: the speeds and
-  turn rates the acceleration limits reach within WINDOW. Distance counts only up to
-  ``intimate_radius + give_way_companion.clear``: beyond that every candidate is as good,
-  and the one that ends nearest where the follower's target (X_d) will be wins. Nearest
-  the follower's command instead, a robot ahead of the person on their path kept
-  walking ahead at their pace (the follower asked it to slow down, which the person's
-  walk does not allow) and never reached its side. A command that comes within
-  give_way_bystander.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
-  the last one toward the chosen candidate at the acceleration limits, so it stays
-  continuous with the command limiter off (docs/tuning.md has what jumps cost). While
-  it acts, the trigger is RELEASE farther out (hysteresis), and the safety limiter does
-  not cap the command for the person (it does for obstacles): stopping is what the
-  check found worse. When the follower's own command keeps the most distance, it is
-  passed on the same way.
-
-The robot never reverses for it: the follower does not reverse beside a person, and a
-robot backing blind from a person who walks at it is no safer than one that turns away.
+The robot never reverses for it: backing blind from a person who walks at it is no
+safer than turning away. docs/modules.md (giving way to the companion) has the reasons.
 """
 
 from __future__ import annotations

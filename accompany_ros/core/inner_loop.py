@@ -1,57 +1,22 @@
 """Inner pose loop (eq 11-13): PD in the robot frame with gated heading compensation.
 
 Signs that converge (the printed eq 11 and 13 do not): the error is target minus robot,
-rotated into the robot frame, so e_x > 0 means "target ahead" and e_y > 0 "target to the
-left":
+rotated into the robot frame (e_x > 0: target ahead, e_y > 0: to the left):
 
     [e_x, e_y] = R(th_r)^T [x_u - x_r, y_u - y_r]
     v = K_pv e_x + K_dv de_x/dt (+ v_ff)
     w = K_pw e_y + K_dw de_y/dt + sigma (+ w_ff)
     sigma = K_pth wrap(th_u - th_r)  if |e_x| <= psi and |e_y| <= psi, else 0
 
-The derivatives are finite differences passed through a first-order low-pass with time
-constant ``deriv_tau`` (Table 2's D gains chatter on raw differences at 50-100 Hz).
+The derivatives are low-passed finite differences (``deriv_tau``); the optional
+feed-forward adds the reference's own velocity (no steady lag at walking pace); K_dw
+damps the cross-track loop at 1/sqrt(2) at walking pace.
 
-A standing reference (speed below HOLD_SPEED: a person who stands, shuffles or has just
-stopped) is not tracked by the PD: with no reverse allowed (v_min = 0) a PD arc to a
-target beside or behind the robot drives a loop round the person, and a target held
-at any distance parks the robot out of the comfort band while the person shuffles
-away. Instead the robot *holds* while it is within HOLD_ALONG of the reference along
-the reference's heading and HOLD_ACROSS across it (the reference's cross axis is the
-person's radial direction, so HOLD_ACROSS bounds the rho error and HOLD_ALONG the
-alpha error: rho stays within sqrt((rho_d + HOLD_ACROSS)^2 + HOLD_ALONG^2) < 1.2 m at
-rho_d = 1 m); holding, it turns to the reference's heading (the person's way) and
-creeps forward (never back) to a target ahead. Outside that box it *goes*: turns on
-the spot to face the target (v = 0 while it is more than FACE_TOL off the heading),
-drives straight there at most at STAND_SPEED, braking at STAND_DECEL so that it
-arrives without overshooting (v <= sqrt(2 STAND_DECEL d)), and holds again once
-within ARRIVE (hysteresis: a shuffling person does not start a new manoeuvre every
-few centimetres).
-
-The cross-track loop is a second-order system: beside a reference walking at v (e_x
-near 0), e_y' = v sin(th_u - th_r), so e_y'' = -v (K_pw e_y + K_dw e_y') with sigma
-adding -K_pth e_y' inside the gate: omega_n = sqrt(K_pw v) and
-zeta = (K_dw v + K_pth) / (2 omega_n). K_dw is chosen for zeta = 1/sqrt(2) at walking
-pace (see :class:`~accompany_ros.core.params.InnerLoopParams`): a robot put off its
-lateral place (a bend, a swing of the person's estimated heading) comes back with a
-few per cent of overshoot. With a weak K_dw the loop rings (zeta near 0.1 outside the
-gate) and every lateral disturbance is a radial swing about rho_d that crosses the
-comfort band's edges.
-
-A walking reference behind the robot (e_x < -psi) that walks up to it (its velocity has
-a component toward the robot) is waited for, not turned to: where the PD would turn the
-robot, more than FACE_TOL off the person's heading, further away from it (toward a point
-behind it, which a robot that may not reverse reaches only by a turn about), it turns to
-that heading at K_pth instead and lets the reference come. A robot lands there after it
-makes way or changes sides: ahead of its reference, or of an admittance reference
-restarted at the robot. The PD's turn toward the point behind swung it off the person's
-way until it stood still, and it then turned back while the person walked on
-(docs/tuning.md).
-
-The optional feed-forward adds the reference's own velocity (its projection on the
-robot heading, and its heading rate), which removes the steady lag K_pv e_x = v that a
-pure PD needs to keep walking pace; it is part of the shared inner loop, so the
-admittance and PID methods both get it.
+Two rules beyond the PD, for a robot that may not reverse: a standing reference is not
+tracked by PD arcs but held (inside a box about it: turn to the person's way, creep
+forward) or gone to (turn on the spot, drive straight, brake to arrive); a walking
+reference behind the robot that walks up to it is waited for, facing the person's way.
+docs/modules.md (inner loop) has the derivation and the reasons.
 """
 
 from __future__ import annotations

@@ -1,36 +1,19 @@
 """The paper's metrics (eq 17-20) and a few more, on plain arrays.
 
 Inputs are time-aligned samples: ``t`` (N,) in s, ``robot`` and ``person`` (N, 3) as
-(x, y, th) with the person's walking direction, ``cmd`` (N, 2) as (v, w). The same
-functions serve the in-process runner and the bag evaluators.
+(x, y, th) with the person's walking direction, ``cmd`` (N, 2) as (v, w); the same
+functions serve the in-process runner and the bag evaluators. The paper leaves the
+definitions open; these are ours (docs/modules.md, metrics, has each in full):
 
-Definitions (the paper leaves these open):
-
-* Convergence (T_end of eq 18): the first time from which |rho - rho_d| <= 0.05 m,
-  |alpha - alpha_d| <= 0.10 rad and |beta| <= 0.15 rad all hold for HOLD = 2 s. If that
-  never happens, T_end is the end of the run and the run counts as not converged.
-* E_RMS (eq 17): per component, angles wrapped, over the converged window [T_end, end]
-  (the paper's small values imply a converged window); over the whole run if it never
-  converged.
-* V_RMS (eq 18): sqrt(mean((u_t - u_{t-1})^2)) over samples in [T_start, T_end],
-  T_start the first sample. ``u_prev`` is the command in force before the first sample:
-  the runner passes the robot's initial velocity (it starts at rest, so a controller
-  that jumps to full speed on its first step is charged for that jump); bag evaluators
-  pass None when it is unknown. Per-sample differences depend on the rate: report it.
-* T_uc (eq 19): time with rho < 0.6 m or rho > 1.2 m, counted from the first entry into
-  that band (before it the robot is still approaching from its start pose and is not
-  yet accompanying). Each sample counts its own dt.
-* P_fail (eq 20): a trial fails on a collision (edge-to-edge clearance < 0) or if the
-  robot has not returned to accompanying within RETURN_TIME = 5 s after its closest
-  approach to the obstacle; returned means |rho - rho_d| <= 0.2 m and
-  |alpha - alpha_d| <= 0.35 rad held for 1 s.
-* Walls (segments) count as obstacles: ``collisions`` and ``min_obstacle_clearance``
-  take the nearer of posts and walls. Bystanders (people walking by, (N, K, 2) with NaN
-  for absent ones) are discs of BYSTANDER_RADIUS: contact with one is a collision too,
-  and ``min_bystander_distance`` is the smallest edge-to-edge clearance to any of them.
-* t_forced: the part of T_uc spent in a formation the place forced (``forced`` samples,
-  :mod:`accompany_ros.core.formation`: tandem and the way back beside); T_uc - t_forced is
-  the time the controller itself left the band.
+* convergence (T_end, eq 18): the first time from which rho, alpha and beta stay within
+  0.05 m, 0.10 rad and 0.15 rad of their targets for HOLD = 2 s (else the run's end);
+* E_RMS (eq 17) over [T_end, end]; V_RMS (eq 18) of the command differences over
+  [T_start, T_end], the first from ``u_prev`` (the runner passes the start at rest);
+* T_uc (eq 19): time outside 0.6 m <= rho <= 1.2 m from the first entry into the band;
+  t_forced the part of it a formation the place forced took;
+* P_fail (eq 20): a collision, or no return to the side (RETURN_TOL held for 1 s)
+  within RETURN_TIME = 5 s of the closest approach;
+* walls count as obstacles, bystanders as discs of BYSTANDER_RADIUS.
 """
 
 from __future__ import annotations

@@ -1,41 +1,20 @@
 """A sampling MPC over (v, w) command sequences for side-by-side accompanying.
 
-The planner knows the robot's command limits (:class:`~accompany_ros.core.params.LimitParams`)
-and a model of the base (:class:`~accompany_ros.core.params.BaseParams`: wheel-speed
-saturation, first-order lag ``lag_tau``, motor acceleration limits), and is given the
-person's poses over its horizon. Who gives them decides what it is:
+The planner knows the robot's command limits and a model of the base (wheel saturation,
+first-order lag, motor acceleration limits) and is given the person's poses over its
+horizon. Who gives them decides what it is: the *bound* (harness/bound.py) gives the true
+future, a clairvoyant planner, the reference the following methods are measured
+against; the ``mpc`` following method (:class:`MPCFollower`) predicts it from the
+present at constant speed and turn rate.
 
-* the *bound* (``harness/bound.py``): the person's true future, read from the sim person
-  model: a clairvoyant planner, the best the robot's own physics allows within this
-  cost, the reference the following methods are measured against;
-* the ``mpc`` following method (:class:`MPCFollower`): the future predicted from the
-  present only, at constant speed and turn rate (:func:`~accompany_ros.core.accompany.walk_samples`).
-
-Optimiser: iterated cross-entropy (CEM) over knot commands every ``step`` seconds, all
-samples rolled out at once with numpy. Each iteration samples around the mean
-(perturbations are random walks, so a sample is a smooth change of speed or turn rate,
-not white noise), keeps the ``elites`` cheapest and moves the mean to theirs; the spread
-shrinks by ``shrink`` per iteration. The previous plan, shifted by the time since,
-starts the next replan (warm start) and is always among the samples, so a replan never
-returns a plan the model thinks worse than continuing. Samples are projected onto the
-limits inside the rollout (velocity box, then the slew a_max / dw_max per step), and
-the plan returned is that projected sequence: it is feasible by construction.
-
-Cost per rollout step (``rho`` the robot-person distance, ``alpha`` the robot's bearing
-in the person's frame, ``beta`` its heading relative to their walking direction):
-``w_rho (rho - rho_d)^2`` + ``w_band`` times the squared depth beyond the comfort band
-shrunk by ``band_margin`` on both edges, once the robot has been in the band (in the run
-so far or earlier in the rollout: T_uc's rule, which counts from the first entry; charged
-from the start, the steep term rushed the approach from 2 m into the band at an angle
-that carried the robot through and out again), and ``w_enter`` per step before (without
-it a plan that never entered cost less than entering through the margin, and the robot
-kept 1.26 m away all run, which T_uc counts in full) + ``w_intimate`` times the squared depth inside
-intimate + ``band_margin`` + ``w_alpha (1 - cos(alpha - alpha_d))`` +
-``w_beta (1 - cos beta)``; plus ``w_dv`` / ``w_dw`` times the squared command change per
-step (from the command in force). The band terms are what T_uc counts; the rest picks,
-among plans that keep the band, the one at the desired place and the smoothest.
-
-Plain numpy, no ROS; deterministic for a given ``MPCParams.seed`` and call sequence.
+Optimiser: iterated cross-entropy over knot commands every ``step`` seconds, all samples
+rolled out at once with numpy, warm-started from the previous plan (always among the
+samples), and projected onto the limits inside the rollout, so every plan is feasible.
+The cost per step charges what T_uc counts (the depth beyond the comfort band once the
+robot has entered it, ``w_enter`` per step before, the depth inside the intimate zone)
+and, among plans that keep the band, prefers the desired place and smooth commands.
+docs/modules.md (planner) has every term. Plain numpy, no ROS; deterministic for a
+given ``MPCParams.seed`` and call sequence.
 """
 
 from __future__ import annotations

@@ -4,36 +4,13 @@ Table 4 runs the same figure-8 thousands of times, each with one post on the pat
 the post comes within reach of anything in the controller, a trial is step for step the
 walk without it; once the robot is past it, back beside the person and out of its reach
 for the rest of the walk, the verdict (:func:`~accompany_ros.core.metrics.trial_verdict`)
-cannot change. :class:`ObstacleTrials` therefore runs the obstacle-free walk once, keeps a
-snapshot of the controller and the base every SNAPSHOT_EVERY steps, and simulates each
-trial from the last snapshot before its post comes within reach until its verdict is settled.
-
-Within reach, at a step of the obstacle-free walk, means any of (edge of the post to):
-
-* a segment of the formation's slot check (:meth:`~accompany_ros.core.formation.Formation.slot_segments`,
-  both sides, within the clearance the check uses; tested only where the post reaches the
-  check's discs, :meth:`~accompany_ros.core.formation.Formation.reach`): the only obstacle
-  test the formation makes, and while it finds nothing the formation runs as without the post;
-* the robot's footprint within the largest influence distance of BD, APF and VSM;
-* the person within the farthest the desired pose can be from them (rho_d beside, or the
-  tandem distance behind) plus the robot's footprint and the target margin (the target
-  shaping of :func:`~accompany_ros.core.avoidance.clear_target`);
-
-each grown by MARGIN. Before the first such step the obstacle-free walk *is* the trial
-(checked bit for bit by ``test/test_trials.py``), so the trial starts from its snapshot.
-
-Settled, at a step j of the trial: the closest approach so far has been followed by the
-held return of the verdict (its t_return is known), and for every later step of the
-obstacle-free walk the post is out of reach as above with the robot taken up to
-``dev + DEVIATION`` farther off than the obstacle-free robot (``dev`` its distance at j), and
-the obstacle-free robot stays farther than that from the post than the trial's closest
-approach so far. The rest of the trial is then obstacle-free control from a state near
-the obstacle-free walk's: no closer approach, no other return time. A trial that never
-settles runs to the end of the walk. The check runs every CHECK_EVERY steps; where it
-finds the post within reach again further on (the figure-8 passes some posts twice), the
-next check waits until past that step, where the answer could first change. The
-verdicts equal those of full runs (the test compares every field of both on random and
-paper placements for every method).
+cannot change. :class:`ObstacleTrials` therefore runs the obstacle-free walk once, keeps
+a snapshot of the controller and the base every SNAPSHOT_EVERY steps, and simulates each
+trial from the last snapshot before its post comes within reach (of the formation's slot
+check, the avoidance's influence or the target shaping, each grown by MARGIN) until its
+verdict is settled. The verdicts equal those of full runs, field for field
+(test/test_trials.py); docs/modules.md (Table 4's trials) defines "within reach" and
+"settled".
 """
 
 from __future__ import annotations

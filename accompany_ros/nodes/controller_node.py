@@ -2,36 +2,18 @@
 
 Subscribes the person pose (PoseStamped; AmfiTrack in the robot frame or VICON in the
 odom/world frame, told apart by ``header.frame_id``), odometry and obstacles (PoseArray
-of centres, optionally a LaserScan); runs the core controller on a timer at ``rate_hz``
-from the latest valid inputs and publishes ``cmd_vel``, markers and diagnostics.
+of centres, optionally a LaserScan); runs the controller on a timer at ``rate_hz`` and
+publishes ``cmd_vel``, markers and diagnostics. The node only converts messages and reads
+the clock: everything from the input gates to the safety limiter is one
+:class:`~accompany_ros.runtime.pipeline.Pipeline`, the object the benches drive too.
 
-Topic names are relative (``human/pose``, ``odom``, ``obstacles``, ``cmd_vel``), so
-``--ros-args -r __ns:=/robot1`` puts a whole robot under a namespace; ``/diagnostics``
-stays absolute, as the ROS convention wants one aggregated stream (the status names the
-node's fully qualified name). ``safety.*``, ``limits.*``, ``give_way_bystander.*``, ``give_way_companion.*``, the radii
-(``robot_radius``, ``obstacle_radius``, ``intimate_radius``), the watchdogs and
-``estimator.*`` are read-only after start (docs/robot.md lists what stays writable).
-
-A wall-time watchdog runs beside the control timer: with ``use_sim_time`` a /clock that
-stops also stops the timer, so after ``clock_timeout`` of wall time without a step the
-node publishes one zero command and an error in the diagnostics.
-
-The node only converts messages and reads the clock; everything from the input gates to
-the safety limiter is one :class:`~accompany_ros.runtime.pipeline.Pipeline`, the same
-object the fault sweep and ``accompany run --sensing`` drive.
-
-On the robot: ``cmd_vel`` is TwistStamped (Jazzy's diff_drive_controller) unless
-``cmd_vel_stamped`` is false, and a node on the topic with the other type is named in one
-line. ``enabled`` (parameter, or the ``~/enable`` SetBool service) hands the base to
-teleop: disabled, and idle without a person after the final zero, nothing is published
-(``publish_idle`` keeps the zeros for a lockstep sim). Frames without tf2: ``frames.*``
-place the AmfiTrack receiver on the base and odom in the VICON world; with
-``robot_pose_topic`` a motion-capture PoseStamped gives the robot pose and odometry only
-the velocity. Where tf2_ros is importable (an apt Jazzy install; it is not on PyPI) and
-``use_tf2`` is on, the transforms ``base_frame -> receiver_frame`` and ``world_frame ->
-odom_frame`` found in the tf tree replace the ``frames.*`` values (checked once a second).
-A person or odometry stamp seconds away from this node's clock is one warning that names
-use_sim_time.
+Topic names are relative, so ``--ros-args -r __ns:=/robot1`` puts a whole robot under a
+namespace (``/diagnostics`` stays absolute). The safety-relevant parameters are read-only
+after start (READ_ONLY; docs/robot.md lists what stays writable). A wall-time watchdog
+publishes one zero command when a simulated /clock stops. ``cmd_vel`` is TwistStamped
+unless ``cmd_vel_stamped`` is false; ``enabled`` (or ``~/enable``) hands the base to
+teleop. The fixed frames come from ``frames.*``, or from tf2 where it is importable and
+``use_tf2`` is on. docs/modules.md (the controller node) has the details.
 """
 
 from __future__ import annotations

@@ -1,63 +1,19 @@
 """Person velocity and walking direction from a stream of timestamped positions.
 
-A pocket beacon's orientation is not the walking direction, so only the position is used.
-A constant-velocity Kalman filter on (x, y, vx, vy) with white-acceleration process noise
-handles irregular sample intervals (AmfiTrack at ~60 Hz with dropouts, VICON at 100 Hz).
-The walking direction is the direction of the filtered velocity while the person moves
-faster than ``heading_speed``; below it the last direction is held (a standing person
-keeps facing the same way, and a noisy near-zero velocity has no meaningful direction):
-on stopping, the direction of the last STOP_DISPLACEMENT walked, and a standing track
-walks again only above RESUME_FACTOR times that speed.
+A pocket beacon's orientation is not the walking direction, so only positions are used.
+A constant-velocity Kalman filter on (x, y, vx, vy) handles irregular sample intervals
+and owns the glitch gate (a jump farther than a person can move is rejected; after
+``reinit_after`` rejections in a row the filter restarts there). While the person walks,
+a coordinated-turn EKF beside it supplies a turn rate without the linear filter's lag.
 
-On curves that direction lags: a constant-velocity filter needs a velocity error to follow a
-turning walk (about 0.2 s of lag, 0.05-0.1 rad on the figure-8), and differencing it for
-the turn rate amplifies the noise. So while the person walks (above ``turn_model_speed``)
-a coordinated-turn EKF on (x, y, heading, speed, turn rate) runs beside it, started from
-the constant-velocity track (whose velocity gives it a well-conditioned first heading),
-and supplies the walking direction and the turn rate; a constant turn is tracked without
-lag. Position and velocity stay with the linear filter, which also owns the glitch gate.
-Below the hold speed the turn model stops and the direction is held as above (the
-heading errors with and without it are in docs/tuning.md). Without the turn
-model (``turn_model_speed`` above ``max_speed``) the turn rate is the low-passed rate of
-change of the velocity's direction.
-
-What "the direction a person walks" means, while walking: the direction of their
-displacement over the last ``direction_window`` of path (0.8 m, the span of the track
-replay's chord in sim.person.TrackWalk, seen causally: it ends at the person). The
-velocity's direction, from either filter, follows every sway of the position (a gait,
-the wobble of a 2.5 Hz annotated track) within half a second, and a desired pose that
-swings with it drags the robot out of the comfort band; a body's direction does not
-swing so. The turn rate reported is the low-passed rate of change of that direction with
-the gait's sway notched out (SwayNotch, at ``sway_stride`` of path): the chord passes
-part of the sway, and its rate, fed forward by the inner loop, drove the robot into a
-weave a quarter of a second late. Only the rate is notched; the direction is the chord's.
-On a curve the chord points the way the path went half a window back (window / 2r
-behind the tangent on a circle of radius r). Where the turn is steady (the direction
-turned the same way, at least at some rate, over the last STEADY_WINDOWS windows of
-path) the chord is turned on by that least rate over the time the last half window
-took, and a steady turn is tracked without lag. A bend that the window passes (a
-change of course, shorter than a window) is not extrapolated: the low-passed rate
-lags the bend and outlives it, so a chord turned on by it overshot every bend of a
-real walk and swung the desired pose past the person's direction and back, and a
-robot that cannot move sideways was thrown out of the band. A heading that lags only
-rotates the desired pose about the person at rho_d, which costs alpha but not rho.
-Until a walk has covered the window, and with ``direction_window`` 0, the filters'
-direction stays. Standing, stopping and resuming are as above.
-
-The measurement noise the filters assume is ``meas_sigma`` at most: the estimator
-measures the source's own noise from the second differences of the raw positions (at
-100 Hz a walk's acceleration moves a position by a tenth of a millimetre between three
-samples, so what is left is noise) and assumes NOISE_MARGIN times that where it is
-lower, down to MEAS_FLOOR (the walk model's own errors ride on the sensor's: a filter
-that assumed just the sensor's noise followed it into the desired pose). A filter that
-assumed 3 cm of noise from a 2 mm motion-capture source trailed the walk by more than
-it had to, and the desired pose beside the person with it; a source noisier than
-``meas_sigma`` / NOISE_MARGIN gets the configured smoothing, as before.
-
-A measurement further from the prediction than a person can move in the elapsed time
-(``max_speed`` dt plus ``gate_margin`` for noise) is a glitch and is rejected; after
-``reinit_after`` consecutive rejections the filter restarts at the new position, so a
-person who really is elsewhere (after a long dropout) is picked up again.
+The walking direction is the chord of the last ``direction_window`` of path, not the
+velocity's direction, which follows every sway of the gait; its rate has the sway
+notched out, and a steady turn turns the chord on by its least rate (no lag on a
+curve). Below ``heading_speed`` the direction is held (a standing person keeps facing
+their way): on stopping, the direction of the last stretch walked, and a standing track
+walks again only above RESUME_FACTOR times that speed. The filters assume NOISE_MARGIN
+times the source's measured noise where that is below ``meas_sigma``.
+docs/modules.md (person estimator) has each choice with its reason.
 """
 
 from __future__ import annotations

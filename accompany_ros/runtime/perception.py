@@ -2,31 +2,19 @@
 
 One scan (:meth:`ScanPerception.on_scan`) goes through, in bounded time:
 
-1. **Refusal**: a non-finite or non-positive ``angle_increment`` (or angle_min, range
-   limits) refuses the whole scan; the obstacles of the last good scan stay until they
-   expire and the next good scan is used.
-2. **Decimation**: a scan of more than ``max_beams`` beams is cut into that many blocks,
-   each keeping its nearest return (conservative: nothing is made farther away). The
-   work after this step is O(max_beams), so a 100k-beam scan cannot stall the loop.
+1. **Refusal**: a scan with non-finite or non-positive geometry is refused whole (the
+   last good scan's obstacles stay until they expire).
+2. **Decimation** to at most ``max_beams`` blocks, each keeping its nearest return: the
+   work after this step is O(max_beams).
 3. **Placement** in odom with the robot pose at the scan's stamp; returns within
-   ``person_gate`` of the person estimate are the accompanied person and are dropped
-   (their beacon says where they are; the robot must not avoid its companion).
-4. **Clusters**: consecutive returns closer than ``cluster_gap`` (or, far away, 2.5x the
-   beam spacing at that range) form one cluster. A round cluster (an arc, not flat)
-   whose extent is below ``disc_extent`` is a disc fitted to the arc; a longer or flat
-   one (a wall, a row of people) is kept as points every ``point_spacing`` along it,
-   each a disc of ``point_radius``, never as one huge disc.
-5. **Tracks**: every small cluster is associated (nearest within ``track_gate``) with a
-   constant-velocity track (alpha-beta filter). A track faster than ``moving_speed``
-   with ``min_track_age`` of history and MOVING_HITS fast updates in a row is a mover
-   (a short piece next to a long cluster, a wall end cut by an occlusion, and clusters of
-   fewer than MIN_TRACK_POINTS returns, a wall seen at a grazing angle, slide as the robot
-   moves: they are static points, never tracked): besides its current disc, avoidance
-   gets the disc at its predicted position at the time of closest approach with the
-   robot (when that is within ``predict_horizon`` and closer than contact + 0.5 m).
+   ``person_gate`` of the person are the companion and are dropped.
+4. **Clusters** of neighbouring returns: a small round one becomes a disc fitted to its
+   arc, a long or flat one (a wall, a row of people) points every ``point_spacing``.
+5. **Tracks**: small clusters feed constant-velocity tracks; a mover (fast for long
+   enough) also gets a disc at its predicted closest approach with the robot.
 
 :meth:`ScanPerception.obstacles` gives rows (x, y, r) in odom; everything from a scan
-older than ``max_age`` has expired.
+older than ``max_age`` has expired. docs/modules.md (scan perception) has the details.
 """
 
 from __future__ import annotations

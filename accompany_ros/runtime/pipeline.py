@@ -1,44 +1,22 @@
 """The one sensing-to-command chain: what the controller node runs, and every bench too.
 
 Inputs arrive as plain numbers with their stamps (s) and the clock reading ``now``:
-
-* :meth:`Pipeline.on_odom`: the robot pose in the odom frame and its velocity; gated
-  (non-finite, from the future, out of order, repeated, a jump) and kept in an
-  :class:`OdomHistory` so that a robot-frame measurement is placed with the robot pose
-  at its own stamp;
-* :meth:`Pipeline.on_person`: a person position, in the AmfiTrack receiver's frame on the
-  robot, in odom, or in the VICON world; moved into odom with the fixed
-  :class:`~accompany_ros.core.frames.Frames` (and the robot pose at its stamp), gated,
-  then tracked by the :class:`PersonEstimator`;
-* :meth:`Pipeline.on_robot_pose`: with ``external_pose``, the robot pose from motion
-  capture (VICON world frame) replaces the odometry pose, which drifts; odometry then
-  only gives the velocity;
-* :meth:`Pipeline.set_obstacles`: obstacles in odom as rows (x, y, radius);
-* :meth:`Pipeline.on_scan`: a LaserScan's ranges, turned into obstacles by
-  :class:`~accompany_ros.runtime.perception.ScanPerception` (placed with the robot pose
-  at the scan's stamp, the accompanied person removed, expiring); each tick uses the
-  obstacles set plus the scan's unexpired ones.
+odometry (:meth:`Pipeline.on_odom`, gated and kept in an :class:`OdomHistory` so that a
+robot-frame measurement is placed with the robot pose at its own stamp), the person
+(:meth:`Pipeline.on_person`: moved into odom with the fixed
+:class:`~accompany_ros.core.frames.Frames`, gated, tracked by the :class:`PersonEstimator`),
+a motion-capture robot pose (:meth:`Pipeline.on_robot_pose`), obstacles
+(:meth:`Pipeline.set_obstacles`) and scans (:meth:`Pipeline.on_scan`, through
+:class:`~accompany_ros.runtime.perception.ScanPerception`).
 
 :meth:`Pipeline.tick` is one control step: the :class:`Supervisor` decides from the input
-ages, the controller computes a command from the estimate while the inputs are fresh,
-otherwise the stop ramp brakes the last command; either command then passes the
-:class:`SafetyLimiter` (person and obstacle clearance, velocity and acceleration limits).
-No ROS here: the node converts messages and the clock, the in-process runner calls the
-same methods with sim time.
-
-Output etiquette (:attr:`Command.publish`): while disabled (:meth:`set_enabled`), and while
-idle (no command from the control law and the stop ramp at zero), one zero is published
-and then nothing, so teleop or a twist_mux input of lower priority can drive the base;
-``publish_idle`` keeps the zeros coming (a lockstep sim advances on each command). When
-the control law takes over again (re-acquired person, odometry back, re-enabled) the
-safety limiter's soft start ramps the speed limits up from the last command.
-
-Nothing poisons the chain for good: positions beyond ``max_coord`` (x = 1e300 is finite)
-are refused before they reach the estimator, the obstacle list or the controller; a track
-the estimator restarts elsewhere restarts the controller too; a control step whose output
-is not finite restarts the controller and is reported as ``recovering``, never as
-``accompanying`` with a zero command. Obstacles are capped at ``max_obstacles``, nearest
-edge first, so a flood of centres costs bounded work per step.
+ages, the controller computes a command while the inputs are fresh, else the stop ramp
+brakes the last one; either passes the :class:`SafetyLimiter`. No ROS here: the node
+converts messages and the clock, the in-process runner calls the same methods with sim
+time. Disabled or idle, one zero is published and then nothing (teleop can drive).
+Nothing poisons the chain for good: absurd coordinates are refused, a non-finite step
+restarts the controller, obstacles are capped at ``max_obstacles``.
+docs/modules.md (pipeline) has each input's gates and the output etiquette.
 """
 
 from __future__ import annotations

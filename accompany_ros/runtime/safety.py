@@ -1,39 +1,24 @@
 """Safety limiter: the last word on every published command, whatever the control law said.
 
-Two rules, applied after the controller (and after the stop ramp) in this order:
+Applied after the controller (and after the stop ramp), in this order:
 
 1. **Clearance**: the robot's own motion may close the distance to the person or to an
-   obstacle only as fast as it can still stop before the hard minimum. For each object,
-   the closing speed caused by the command is ``v cos(phi)`` (``phi`` the bearing of the
-   object from the robot's heading; turning in place changes no centre distance), and it
-   is capped at the speed from which a brake at ``decel`` after ``reaction_time`` stops
-   within the free distance: ``v t_r + v^2 / (2 a) = gap``. A person walking toward the
-   robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
-   creates motion (reversing away is the controller's business), and objects behind
-   the direction of motion do not limit it. The one exception: while the controller
-   gives way to the person (core/give_way_companion.py) the person does not cap the command.
-   That command was chosen because it keeps more distance from their walk than
-   stopping does, and stopping is all this rule could do. Obstacles still cap it.
+   obstacle only as fast as it can still stop before the hard minimum: the closing
+   speed ``v cos(phi)`` is capped at the speed from which a brake at ``decel`` after
+   ``reaction_time`` stops within the free distance (a person walking toward the robot
+   uses up part of it). It only scales ``v`` toward zero, never creates motion. While
+   the controller gives way to the companion (core/give_way_companion.py) the person
+   does not cap the command, chosen as it keeps more distance than stopping; obstacles
+   still do.
 2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
-   again (the person re-acquired after ``person_lost``, odometry back, the node
-   re-enabled) the velocity box grows linearly over ``resume_ramp`` seconds, from the
-   speed of the last published command (0 after a full stop: it starts from rest) to the
-   full ``limits``; with the default 2 s, no command of the first second exceeds half
-   of ``v_max`` or ``w_max`` (the acceleration limits alone let a re-acquired person,
-   metres away by then, pull the command to the limits within a second).
-3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
-   the last published command, so no command spike leaves the node even if the
-   controller was reset or produced NaN. On the stop path (``braking``) the deceleration
-   allowed toward zero is at least ``emergency_decel``/``emergency_dw``, so a small
-   ``limits.a_max`` can slow an ordinary command but never a stop.
+   again, the velocity box grows over ``resume_ramp`` from the last command's speed.
+3. **Limits**: the velocity box and acceleration limits of
+   :class:`~accompany_ros.core.limits.Limiter` from the last published command; the stop
+   path brakes at least at ``emergency_decel`` / ``emergency_dw``.
 
-All of ``safety.*`` (and ``limits.*``) are read-only once the node runs: they are set at
-start from the params file, and a peer on the network cannot switch them off or loosen
-them (``set_parameters`` is refused as read-only).
-
-Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
-obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
-discrete steps and the base's lag do not cross the minimum.
+``safety.*`` and ``limits.*`` are read-only once the node runs. Distances: person centre
+to robot centre (``person_min``), obstacle edge to robot edge (``obstacle_min``), with
+``buffer`` on top of both. docs/modules.md (safety limiter) has the reasons.
 """
 
 from __future__ import annotations

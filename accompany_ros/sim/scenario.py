@@ -1,40 +1,11 @@
 """Scenarios as data (``config/scenarios/*.yaml``): the schema and its loading.
 
-A scenario file (every key but ``duration``, ``person`` and one robot start is optional;
-an unknown key anywhere is an error)::
-
-    name: figure8            # free text
-    duration: 40.0           # s
-    side: left               # left | right
-    seed: 0
-    person:
-      model: figure8         # straight | figure8 | track | path | script
-      steps: [[walk, 6.0, 1.0], [stand, 20.0], [turn, 3.14], [back, 1.0, 0.5]]  # script
-      speed: 1.0             # m/s (straight, figure8, path)
-      start: [1.0, 0.0, 0.0] # x, y, heading (straight)
-      laps: 1                # figure8
-      points: [[0, 0], [8, 0], [8, 6]]   # path: waypoints (m), corners rounded
-      file: ../shared/data/pedestrians/crowds_zara01.txt   # track: 'frame id x y' file,
-      track_id: 5            #   relative paths are taken from the scenario file's folder
-      origin: [0.0, 0.0]     # track: where its first sample is placed (none = unshifted)
-      stop: {at: 12.0, hold: 4.0}   # optional: stand still from t = at for hold seconds
-    robot:
-      start: [0.0, 2.0, 0.0]           # absolute x, y, heading, or
-      start_relative: [0.0, 2.0, 0.0]  # in the person's frame at t = 0
-    obstacles: [[4.0, -1.0, 0.3]]      # posts: x, y, radius (m)
-    walls: [[0.0, 1.2, 20.0, 1.2]]     # line segments x1, y1, x2, y2 (m)
-    pedestrians:                       # bystanders, a list of groups:
-      - {file: F, ids: [3, 7] | all, origin: [x, y]}   # ETH/UCY neighbours replayed; with a
-        #   track person from the same file they keep their place and time relative to the
-        #   person (origin ignored, the person's own id left out); otherwise time 0 is the
-        #   first frame of the chosen ids and origin is added to the file's coordinates
-      - {model: social_force, n: 6, seed: 3, region: [xmin, ymin, xmax, ymax]}
-    sensing:
-      obstacles: centres               # centres: the controller gets posts, wall points and
-        #   bystanders as discs (what a perfect detector would publish); scan: only a
-        #   LaserScan ray-cast against posts, walls, bystanders and the person
-      scan: {range_max: 8.0, angle_increment: 0.0087, noise: 0.01, rate: 10.0}
-        #     m,              rad,                      m (1 sigma), Hz
+A scenario gives a duration, a side, the person's walk (``straight``, ``figure8``,
+``track`` from an ETH/UCY file, ``path`` through waypoints, or a ``script`` of steps),
+the robot's start (absolute or relative to the person) and optionally posts, walls,
+bystanders (replayed ETH/UCY neighbours or a social-force crowd) and how the controller
+senses obstacles (the perfect detector's ``centres`` or a ray-cast ``scan``).
+docs/modules.md (scenario files) has the full schema; an unknown key anywhere is an error.
 
 Every value is checked finite and within its range before anything is built (the ranges
 are the constants below and are named in each error): files a peer or a careless user

@@ -8,7 +8,7 @@ due at the current time, as the chosen source would produce them:
   pose is in the robot's base frame, at ~60 Hz, with noise that grows with range.
 * ``vicon``: motion capture, pose in the odom/world frame, sub-centimetre noise, ~100 Hz.
 
-Faults (issue 5): random dropouts, bursts of dropouts, a scheduled blackout, latency and
+Faults: random dropouts, bursts of dropouts, a scheduled blackout, latency and
 jitter, extra noise, a range limit, a one-sample glitch, wheel slip and bias, a delayed
 base (commands reach the wheels late) and odometry that dies.
 The beacon's yaw is deliberately NOT the walking direction (it sits in a pocket).

@@ -4,37 +4,14 @@ used by Liao et al.). For each obstacle within the influence distance (d <= d_s)
     Lambda_i = -k0 phi_i exp(-c1 |phi_i|) exp(-c2 d_i),   u_ob = [0, Lambda_i]
 
 phi is the bearing of the repeller in the robot frame and d the robot's edge-to-edge
-clearance (the paper's text says "person and obstacle"; it is the robot's).
-
-Readings (Table 2's c1 = 0.42 /rad hardly decays with bearing, so read literally eq 14
-turns the robot hard away from anything within d_s, including an obstacle it is
-passing beside; phi near pi would even command 49 rad/s):
-
-* only obstacles on the robot's way repel: ahead (abs(phi) < pi/2) and with the centre
-  within ``r_o + r_robot + COURSE_MARGIN`` of the heading ray, so the term lets go once
-  the robot's heading clears the obstacle and the pose loop can bring it back;
-* d_s = 1.5 m edge to edge (the paper's 0.6 m is shorter than the distance a 40 kg base
-  at 1-2 m/s needs to turn 0.6 m sideways with |w| <= 2 rad/s);
-* the side to pass on is chosen once, when the obstacle enters d_s, and kept until it
-  leaves: eq 14 steers away from the side the obstacle's centre appears on, and a side
-  that flips while passing drives the robot into the obstacle. The person's and the
-  desired pose's paths are predicted PREDICT_HORIZON ahead (constant speed and turn
-  rate). If the gap the person will leave beside the obstacle cannot take the robot
-  (narrower than its diameter plus COURSE_MARGIN) the side is the one away from the
-  person, as a walking companion would pass. Otherwise it is the side the desired pose
-  will pass on (a post beside the path is passed on the path's side, not by a detour
-  round its far side), or the side eq 14 picks when the path runs through the post. The pose loop's target is moved out of the obstacle on the same side
-  (:func:`accompany_ros.avoidance.clear_target`). The repeller is then the obstacle's
-  edge on the other side (bearing phi -+ the half angle it subtends, inflated by the
-  robot radius and COURSE_MARGIN), so the heading is pushed past the far edge.
-
-BD2 is the same term with the inner loop's heading compensation sigma switched off.
-
-Bounded cost: only the MAX_ACTIVE nearest obstacles within d_s are considered each step
-(found with one vectorised pass). Side lookups compare each against the remembered sides,
-so without the bound a crowd of near obstacles cost O(N^2) Python work per step; the
-farther ones of a crowd hardly change the steering the nearest ones give. With at most
-MAX_ACTIVE obstacles in range the term is exactly the unbounded one.
+clearance. Read literally, eq 14 turns the robot hard away from anything within d_s,
+including an obstacle it is passing beside. The readings here: only obstacles on the
+robot's way repel; d_s is 1.5 m edge to edge; the side to pass on is chosen once per
+obstacle (from the person's and the desired pose's predicted paths) and kept, the
+target is shaped on that side and the repeller is the obstacle's far edge. BD2 is the
+same term with the inner loop's heading compensation off. Only the MAX_ACTIVE nearest
+obstacles count each step (bounded cost; the same term while fewer are in range).
+docs/modules.md (BD avoidance) gives each reading with its reason.
 """
 
 from __future__ import annotations
@@ -124,7 +101,7 @@ class BDAvoider:
     def __call__(self, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,
                  pair_of: PairFn | None = None) -> tuple[float, float]:
         """(0, Lambda) summed over obstacles. ``pair_of()`` gives the predicted paths of the
-        person and of the desired pose (:func:`accompany_ros.accompany.predict`); it is only
+        person and of the desired pose (:func:`accompany_ros.core.accompany.predict`); it is only
         called when an obstacle's side is chosen."""
         p = self.p
         w = 0.0

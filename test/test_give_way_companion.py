@@ -27,7 +27,7 @@ def _rule() -> GiveWayCompanion:
     return GiveWayCompanion(GiveWayCompanionParams(), LimitParams(), intimate_radius=INTIMATE, robot_radius=0.3)
 
 
-def _closed_loop(person_y0: float, obstacles: np.ndarray, make_way: bool) -> tuple[float, float]:
+def _closed_loop(person_y0: float, obstacles: np.ndarray, give_way: bool) -> tuple[float, float]:
     """A robot at the origin facing +x holds (the follower asks for (0, 0)) while a
     person walks +y at 1.2 m/s from (0, person_y0) straight through where it stands.
     Returns the closest approach to the person and to the obstacles (edge to edge)."""
@@ -41,7 +41,7 @@ def _closed_loop(person_y0: float, obstacles: np.ndarray, make_way: bool) -> tup
         person = PersonState(0.0, py, math.pi / 2, 0.0, 1.2, 0.0)
         robot = Pose(x, y, th)
         cmd = mw(DT, robot, (v, w), person, 0.0, 0.0, lim.prev or (v, w), Pose(-1.0, py, math.pi / 2),
-                 (0.0, 1.2, 0.0), obstacles) if make_way else None
+                 (0.0, 1.2, 0.0), obstacles) if give_way else None
         v, w = lim(*(cmd or (0.0, 0.0)), DT)
         th += w * DT
         x, y = x + v * math.cos(th) * DT, y + v * math.sin(th) * DT
@@ -52,15 +52,15 @@ def _closed_loop(person_y0: float, obstacles: np.ndarray, make_way: bool) -> tup
 
 
 def test_a_person_walking_into_a_holding_robot_is_made_way_for() -> None:
-    held, _ = _closed_loop(-1.8, NONE, make_way=False)
+    held, _ = _closed_loop(-1.8, NONE, give_way=False)
     assert held < 0.05  # the person walks through a robot that holds
-    made, _ = _closed_loop(-1.8, NONE, make_way=True)
+    made, _ = _closed_loop(-1.8, NONE, give_way=True)
     assert made >= INTIMATE
 
 
 def test_the_way_out_keeps_clear_of_a_post() -> None:
     post = np.array([[1.0, 0.0, 0.3]])  # straight ahead, where driving off would go
-    made, clear = _closed_loop(-1.8, post, make_way=True)
+    made, clear = _closed_loop(-1.8, post, give_way=True)
     assert clear > 0.0
     assert made > 0.05  # it still moved, round the post's side
 

@@ -15,18 +15,18 @@ import pytest
 import yaml
 
 from accompany_ros import cli
-from accompany_ros.bench import tables
 from accompany_ros.core import behaviour, motion
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.behaviour import BIT, FACTS, MODES, RULES, mode_of, paper_literal, without
+from accompany_ros.core.config import default_config
 from accompany_ros.core.inner_loop import HOLD_SPEED
-from accompany_ros.core.params import ControllerConfig, GiveWayParams, RulesParams, config_dir, flatten
+from accompany_ros.core.params import ControllerConfig, GiveWayBystanderParams, RulesParams, config_dir, flatten
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.core.types import Pose
+from accompany_ros.harness.runner import run_sensed, run_sensing
 from accompany_ros.runtime.estimator import EstimatorParams
 from accompany_ros.runtime.perception import PerceptionParams
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.sim import person as sim_person
-from accompany_ros.sim.runner import run_sensed, run_sensing
 from accompany_ros.sim.scenario import Scenario
 from accompany_ros.sim.world import SensorParams
 
@@ -57,7 +57,7 @@ def _named(path: str) -> Scenario:
 
 
 def _track(track: int, side: str) -> Scenario:
-    from accompany_ros.bench.walks import track_scenario
+    from accompany_ros.bench.real_walks import track_scenario
 
     f = PEDESTRIANS / "crowds_zara01.txt"
     if not f.is_file():
@@ -82,8 +82,8 @@ WHERE: dict[str, tuple[Any, str]] = {
     "arc_cap": (lambda: _named("suite/l_turn_corridor.yaml"), "truth"),
     # a standing person walks off; the follower turns on the spot and falls behind
     "anticipate": (lambda: _track(16, "left"), "truth"),
-    "give_way": (lambda: _named("oncoming_walkers.yaml"), "truth"),
-    "make_way": (lambda: _named("straight_right.yaml"), "truth"),
+    "give_way_bystander": (lambda: _named("oncoming_walkers.yaml"), "truth"),
+    "give_way_companion": (lambda: _named("straight_right.yaml"), "truth"),
     "step_back": (lambda: _script("step_back"), "truth"),
 }
 #: rules that are off in the shipped configuration (measured, kept behind their switch)
@@ -129,7 +129,7 @@ def test_one_set_of_standing_and_walking_thresholds() -> None:
     assert HOLD_SPEED == motion.STANDING and sim_person.STANDING == motion.STANDING
     assert sim_person.WALKING == motion.WALKING
     assert EstimatorParams().heading_speed == motion.STANDING
-    assert GiveWayParams().min_speed == motion.WALKING == PerceptionParams().moving_speed
+    assert GiveWayBystanderParams().min_speed == motion.WALKING == PerceptionParams().moving_speed
     # no module but core/motion.py writes a speed threshold of its own
     for path in PKG.rglob("*.py"):
         if path.name == "motion.py":
@@ -154,7 +154,7 @@ def test_every_rule_has_a_test_that_it_acts_and_its_switch_matters() -> None:
 def test_rule_acts_where_it_should_and_its_switch_turns_it_off(rule: str) -> None:
     make, sensing = WHERE[rule]
     sc = make()
-    cfg = tables.default_config()
+    cfg = default_config()
     if rule in OFF_BY_DEFAULT:
         cfg = dataclasses.replace(cfg, rules=dataclasses.replace(cfg.rules, **{rule: True}))
     on = _run(sc, cfg, sensing)
@@ -170,7 +170,7 @@ def test_estimator_rule_switch_changes_the_robot_s_walk(rule: str) -> None:
     """A real walk through VICON with 3 cm of noise (the measured-noise rule acts only on
     a source quieter than meas_sigma: plain VICON, 2 mm; the stop direction on a stop)."""
     sc = _script("turn_about") if rule == "stop_direction" else _named("zara01_track.yaml")
-    cfg = tables.default_config()
+    cfg = default_config()
     est = EstimatorParams()
     noise = 0.0 if rule == "adaptive_noise" else 0.03
     on = _run(sc, cfg, "vicon", est, noise)
@@ -187,7 +187,7 @@ def test_track_restart_restarts_the_controller_only_when_switched_on() -> None:
     would restart it too, is off here.)"""
 
     def restarted(rule_on: bool) -> tuple[bool, bool]:
-        cfg = without(tables.default_config(), "restart_until_velocity")
+        cfg = without(default_config(), "restart_until_velocity")
         pipe = Pipeline(cfg if rule_on else without(cfg, "track_restart"))
         for i in range(300):
             t = i * 0.01
@@ -205,7 +205,7 @@ def test_track_restart_restarts_the_controller_only_when_switched_on() -> None:
 
 
 def test_paper_literal_runs_no_rule() -> None:
-    cfg = paper_literal(tables.default_config())
+    cfg = paper_literal(default_config())
     for sc, sensing in ((_named("oncoming_walkers.yaml"), "truth"), (_script("step_back"), "truth"),
                         (_straight(), "vicon")):
         tr = _run(sc, cfg, sensing)
@@ -216,8 +216,8 @@ def test_paper_literal_runs_no_rule() -> None:
 
 def test_modes_follow_the_declared_precedence() -> None:
     every, facts = sum(BIT.values()), sum(FACTS.values())
-    assert mode_of(every, facts) == "giving_way"
-    assert mode_of(BIT["make_way"] | BIT["step_back"], facts) == "making_way"
+    assert mode_of(every, facts) == "giving_way_bystander"
+    assert mode_of(BIT["give_way_companion"] | BIT["step_back"], facts) == "giving_way_companion"
     assert mode_of(BIT["step_back"], facts) == "stepping_back"
     assert mode_of(BIT["closing_cap"], facts) == "tandem"
     assert mode_of(0, facts & ~FACTS["forced"]) == "side_change"
@@ -228,7 +228,7 @@ def test_modes_follow_the_declared_precedence() -> None:
 
 
 def test_a_run_reports_time_per_mode() -> None:
-    tr = _run(_script("step_back"), tables.default_config(), "truth")
+    tr = _run(_script("step_back"), default_config(), "truth")
     per = tr.time_per_mode()
     assert per["stepping_back"] > 1.0 and per["holding"] > 1.0
     assert sum(per.values()) == pytest.approx(float(tr.t[-1] - tr.t[0]) + float(tr.t[1] - tr.t[0]))

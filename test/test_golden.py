@@ -2,7 +2,7 @@
 
 Guards refactors meant to change no result (e.g. plain floats instead of small numpy
 arrays in the core step): the full 13-column log of every run (t, robot x y th, person
-x y th, v, w, desired x y, reference x y; see ``sim.runner._trajectory``) must equal the
+x y th, v, w, desired x y, reference x y; see ``harness.runner._trajectory``) must equal the
 recorded one bitwise (SHA-256 of its float64 bytes) or, failing that, within
 ``TOLERANCE`` on every stored row and on the per-column summaries of the whole log.
 
@@ -23,7 +23,7 @@ formation, scan perception, places and pedestrians had landed), the 15-column lo
 
 * the figure-8 and the figure-8 with posts;
 * the scan-sensing corridor with a post (``corridor_post_scan``), the suite's crossing
-  walkers (bystanders) and 0.9 m doorway (walls), through :func:`sim.runner.run`;
+  walkers (bystanders) and 0.9 m doorway (walls), through :func:`harness.runner.run`;
 * the figure-8 with posts through the VICON sensing chain (``run_sensing(..., "vicon")``,
   the node's :class:`~accompany_ros.runtime.pipeline.Pipeline`);
 * Table 4's first ``DEFAULT_PLACEMENTS`` placements for each of its four methods.
@@ -53,9 +53,10 @@ import pytest
 from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
+from accompany_ros.core.config import default_config
 from accompany_ros.core.params import METHODS, ControllerConfig, FormationParams
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.runner import run, run_sensing
+from accompany_ros.harness.runner import run, run_sensing
 from accompany_ros.sim.scenario import Scenario
 
 DATA = Path(__file__).parent / "data" / "golden_runs.npz"
@@ -84,7 +85,7 @@ def golden_runs() -> dict[str, Callable[[], Log]]:
     from the paper's side-by-side controller, which is what it falls back to when off, so
     they still guard that every other code path reproduces them. (With it on, the Table 4
     runs, posts on the robot's path, drop behind the person by design.)"""
-    cfg = dataclasses.replace(tables.default_config(), formation=FormationParams(enabled=False))
+    cfg = dataclasses.replace(default_config(), formation=FormationParams(enabled=False))
     runs: dict[str, Callable[[], Log]] = {"figure8": lambda: _log(tables.figure8_scenario(), cfg)}
     for method in METHODS:
         c = dataclasses.replace(cfg, method=method, avoidance="none")
@@ -115,7 +116,7 @@ def _full_log(tr: Trajectory) -> Log:
 
 def default_runs() -> dict[str, Callable[[], Log]]:
     """Run name -> a function producing its 15-column log, shipped config (formation on)."""
-    cfg = tables.default_config()
+    cfg = default_config()
     runs: dict[str, Callable[[], Log]] = {
         "figure8": lambda: _full_log(run(tables.figure8_scenario(), cfg)),
         "figure8_vicon": lambda: _full_log(run_sensing(Scenario.load_named("figure8_obstacles"), cfg, "vicon")),

@@ -1,4 +1,4 @@
-"""The sampling MPC (core/planner.py): the clairvoyant bound (sim/bound.py) keeps the band
+"""The sampling MPC (core/planner.py): the clairvoyant bound (harness/bound.py) keeps the band
 where the physics allows, every command is within the robot's limits, the causal ``mpc``
 method follows a walk, and both are deterministic for a seed. All in-process."""
 
@@ -11,17 +11,17 @@ from typing import Any
 import numpy as np
 import pytest
 
-from accompany_ros.bench import tables
-from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.config import default_config
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors
 from accompany_ros.core.params import BaseParams, ParameterError, build
 from accompany_ros.core.planner import Planner, RobotState, constant_turn_future
-from accompany_ros.sim.bound import run_bound
-from accompany_ros.sim.runner import run_sensing
+from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.bound import run_bound
+from accompany_ros.harness.runner import run_sensing
 from accompany_ros.sim.scenario import Scenario
 
-CFG = tables.default_config()
+CFG = default_config()
 #: walk, stop, turn about on the spot, walk back: the side's slot swings round the person
 STOP_TURN: list[list[Any]] = [["walk", 5.0, 1.2], ["stand", 2.0], ["turn", math.pi], ["walk", 5.0, 1.2]]
 

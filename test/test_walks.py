@@ -12,18 +12,19 @@ from typing import Any
 import numpy as np
 import pytest
 
-from accompany_ros.bench import tables, walks
-from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.bench import real_walks, tables
+from accompany_ros.core.config import default_config, parse_sets
 from accompany_ros.core.controller import AccompanyController
 from accompany_ros.core.geometry import wrap_array
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE
+from accompany_ros.core.types import PersonState, Pose
+from accompany_ros.harness.runner import run_sensing
 from accompany_ros.sim.person import HEADING_STEP, MAX_TURN_RATE, TrackWalk
-from accompany_ros.sim.runner import run_sensing
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario
 from accompany_ros.sim.world import SensorParams
 
-ZARA = walks.DEFAULT_FOLDER / "crowds_zara01.txt"
-HOTEL = walks.DEFAULT_FOLDER / "biwi_hotel.txt"
+ZARA = real_walks.DEFAULT_FOLDER / "crowds_zara01.txt"
+HOTEL = real_walks.DEFAULT_FOLDER / "biwi_hotel.txt"
 needs_data = pytest.mark.skipif(not ZARA.is_file() or not HOTEL.is_file(), reason="shared pedestrian data missing")
 
 
@@ -47,7 +48,7 @@ def test_track_heading_turns_at_a_human_rate_and_holds_while_standing() -> None:
 
 @needs_data
 def test_selection_reads_only_the_motion() -> None:
-    assert (len(walks.select_tracks(HOTEL)), len(walks.select_tracks(ZARA))) == (10, 86)
+    assert (len(real_walks.select_tracks(HOTEL)), len(real_walks.select_tracks(ZARA))) == (10, 86)
 
 
 def _engage(ctrl: AccompanyController, person: PersonState) -> None:
@@ -58,7 +59,7 @@ def _engage(ctrl: AccompanyController, person: PersonState) -> None:
 
 
 def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_start() -> None:
-    cfg = tables.default_config()
+    cfg = default_config()
     robot = Pose(0.0, 1.0, 0.0)
     ctrl = AccompanyController(cfg)
     _engage(ctrl, PersonState(0.0, 0.0, 0.0))
@@ -70,7 +71,7 @@ def test_side_changes_when_the_person_turns_about_not_on_noise_or_a_wrong_side_s
     # the reference restarts at the robot: no command toward the far side
     assert math.hypot(out.reference.x - robot.x, out.reference.y - robot.y) < 0.05
     # a start on the wrong side (the paper's Fig. 5 RIGHT start at (0.5, 0.5)) keeps the configured side
-    fresh = AccompanyController(tables.default_config().__class__(**{**cfg.__dict__, "side": "right"}))
+    fresh = AccompanyController(default_config().__class__(**{**cfg.__dict__, "side": "right"}))
     fresh.step(0.0, Pose(0.5, 0.5, 0.0), (0.0, 0.0), PersonState(1.0, 0.0, 0.0))
     assert fresh.side == "right"
 
@@ -79,7 +80,7 @@ def test_side_changes_ahead_of_a_walking_person_across_their_path_never_behind_t
     """The crossing rule: a robot in the way of a walking person, on the far side of
     their path line (or heading there), takes that side; behind the person, or with
     the person standing, it keeps its side (going round their back crosses nothing)."""
-    cfg = tables.default_config()
+    cfg = default_config()
 
     def after(robot: Pose, person: PersonState) -> str:
         ctrl = AccompanyController(cfg)
@@ -108,7 +109,7 @@ def _scripted(name: str, sensing: str) -> tuple[Any, Any]:
     sc = Scenario.from_dict({"name": name, "duration": MAX_DURATION, "side": "left",
                              "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": SCRIPTS[name]},
                              "robot": {"start_relative": [0.0, 1.0, 0.0]}})
-    log = run_sensing(sc, tables.default_config(), sensing, seed=1, sensor=SensorParams(noise=0.03))
+    log = run_sensing(sc, default_config(), sensing, seed=1, sensor=SensorParams(noise=0.03))
     return log, log.metrics()
 
 
@@ -162,14 +163,14 @@ def test_a_person_stepping_back_is_accompanied_backwards_where_their_facing_is_k
     assert m.t_uc == 0.0 and log.alpha_d is None
     assert np.min(_rho(log)) >= 0.9
     assert np.min(log.cmd[:, 0]) < -0.3  # it did reverse, at about the person's pace
-    assert np.min(log.cmd[:, 0]) >= -tables.default_config().give_way.reverse_speed - 1e-9
+    assert np.min(log.cmd[:, 0]) >= -default_config().give_way_bystander.reverse_speed - 1e-9
 
 
 def test_the_robot_reverses_only_from_beside_a_person_stepping_back() -> None:
     """Stepping back needs the robot beside the person and facing their way, and the
     person backing without turning: ahead of them, facing away, or with the heading
     turning (a turn-about under way) it does not reverse."""
-    cfg = tables.default_config()
+    cfg = default_config()
     backing = PersonState(0.0, 0.0, 0.0, -0.5, 0.0)  # facing +x, walking back at 0.5 m/s
 
     def first_v(robot: Pose, person: PersonState) -> float:
@@ -220,7 +221,7 @@ def test_a_walker_faster_than_the_robot_is_out_of_band_only_as_long_as_physics_d
     sc = Scenario.from_dict({"name": "fast", "duration": MAX_DURATION, "side": "left",
                              "person": {"model": "script", "start": [0.0, 0.0, 0.0], "steps": FAST_WALK},
                              "robot": {"start_relative": [0.0, 1.0, 0.0]}})
-    cfg = tables.default_config()
+    cfg = default_config()
     log = run_sensing(sc, cfg, sensing, seed=1, sensor=SensorParams(noise=0.03))
     t_uc = log.metrics().t_uc
     assert _outpaced_time(log, cfg.limits.v_max, on_its_line=False) > 5.0  # the walk does outpace the robot
@@ -251,39 +252,39 @@ def test_bench_walks_missing_data_is_one_line_and_exit_2(tmp_path: Any) -> None:
 def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
     # two hotel tracks in a file of their own keep this fast; the full bench is a benchmark
     data = np.loadtxt(HOTEL)
-    keep = walks.select_tracks(HOTEL)[:1]
+    keep = real_walks.select_tracks(HOTEL)[:1]
     f = tmp_path / "two.txt"
     np.savetxt(f, data[np.isin(data[:, 1], keep)], fmt="%.2f", delimiter="\t")
-    assert walks.WALKS_METHODS == ("admittance", "pid", "vsm", "mpc")
-    res = walks.walks([f], tables.default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
+    assert real_walks.WALKS_METHODS == ("admittance", "pid", "vsm", "mpc")
+    res = real_walks.walks([f], default_config(), "truth", workers=1, methods=("vsm", "mpc"), bound=True)
     assert res["tracks"] == 1 and len(res["runs"]) == 4 and len(res["bound_runs"]) == 2
     bound = res["bound"]
-    for m in ("vsm", "mpc", walks.BOUND):
-        s = res["methods"][m] if m != walks.BOUND else bound
+    for m in ("vsm", "mpc", real_walks.BOUND):
+        s = res["methods"][m] if m != real_walks.BOUND else bound
         assert s["runs"] == 2 and 0.0 <= s["t_uc_zero_frac"] <= 1.0
         assert set(s["e_rms_median"]) == {"rho", "alpha", "beta"} and set(s["v_rms_median"]) == {"v", "w"}
         assert s["min_person_distance"] > 0.0
         assert sum(s["t_uc_by_situation"].values()) == pytest.approx(s["t_uc_sum"], abs=1e-9)
         assert 0.0 <= s["t_uc_far"] <= s["t_uc_sum"] + 1e-9 and s["far_excess_median"] >= 0.0
         assert 0.5 < s["time_in_band_frac"] <= 1.0  # the approach from 2 m is out of the band
-        if m != walks.BOUND:
+        if m != real_walks.BOUND:
             assert s["gap_to_bound"] == pytest.approx(s["t_uc_sum"] - bound["t_uc_sum"])
     assert all(r["max_person_distance"] >= r["min_person_distance"] for r in res["runs"])
     by_side = {r["side"]: r["t_uc"] for r in res["bound_runs"]}
     assert all(r["t_uc_bound"] == by_side[r["side"]] for r in res["runs"])
     # the bound adds keys only: a method's figures are those of a run without it
-    alone = walks.walks([f], tables.default_config(), "truth", workers=1, methods=("vsm",))
+    alone = real_walks.walks([f], default_config(), "truth", workers=1, methods=("vsm",))
     assert "bound" not in alone and "gap_to_bound" not in alone["methods"]["vsm"]
     with_bound = {k: v for k, v in res["methods"]["vsm"].items() if k != "gap_to_bound"}
     assert alone["methods"]["vsm"] == with_bound
     assert [{k: v for k, v in r.items() if k != "t_uc_bound"} for r in res["runs"] if r["method"] == "vsm"] == \
         alone["runs"]
-    text = walks.format_walks(res)
-    assert "gap to bound" in text and "time in band" in text and walks.BOUND in text
+    text = real_walks.format_walks(res)
+    assert "gap to bound" in text and "time in band" in text and real_walks.BOUND in text
 
 
 def test_table3_reports_the_steady_reduction() -> None:
-    res = tables.table3(tables.default_config(), accel_limit=False, workers=1)
+    res = tables.table3(default_config(), accel_limit=False, workers=1)
     steady, full = res["v_rms_reduction_steady"], res["v_rms_reduction"]
     # the first command's jump from rest is charged to PID and VSM only: without it the
     # reduction is smaller, but admittance still moves more smoothly
@@ -312,8 +313,8 @@ def test_out_of_band_time_is_split_by_what_the_person_does() -> None:
     lag = np.where(t < 3.0, 0.5, 0.0)  # in the band but behind its place (alpha) until 3 s
     a = heading + math.pi / 2 + lag
     robot = np.column_stack([person[:, 0] + rho * np.cos(a), person[:, 1] + rho * np.sin(a), heading])
-    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
-    parts = walks.situations(tr)
+    tr = real_walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    parts = real_walks.situations(tr)
     assert parts == pytest.approx({"approach": 1.0, "standing": 1.0, "turning": 1.0, "walking": 1.0}, abs=0.02)
     assert sum(parts.values()) == pytest.approx(tr.metrics().t_uc, abs=1e-9)
 
@@ -329,8 +330,8 @@ def test_too_far_counts_lagging_not_intruding() -> None:
     rho[(t >= 5.0) & (t < 6.0)] = 1.35
     rho[(t >= 10.0) & (t < 10.5)] = 0.5
     robot = np.column_stack([person[:, 0], person[:, 1] + rho, np.zeros(len(t))])
-    tr = walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
-    t_far, farthest = walks.too_far(tr)
+    tr = real_walks.Trajectory(t=t, robot=robot, person=person, cmd=np.zeros((len(t), 2)))
+    t_far, farthest = real_walks.too_far(tr)
     assert t_far == pytest.approx(1.0, abs=0.02)
     assert tr.metrics().t_uc == pytest.approx(1.5, abs=0.02)
     assert farthest == pytest.approx(1.35)
@@ -339,13 +340,13 @@ def test_too_far_counts_lagging_not_intruding() -> None:
 def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
     from accompany_ros.core.params import ParameterError
 
-    sets = tables.parse_sets(["rules.anticipate=false", "rho_d=1.1", "side=right"])
+    sets = parse_sets(["rules.anticipate=false", "rho_d=1.1", "side=right"])
     assert sets == {"rules.anticipate": False, "rho_d": 1.1, "side": "right"}
-    cfg = tables.default_config(sets)
+    cfg = default_config(sets)
     assert not cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
-    assert tables.default_config().rules.anticipate  # shipped on
-    assert cfg.admittance == tables.default_config().admittance  # the rest as shipped
+    assert default_config().rules.anticipate  # shipped on
+    assert cfg.admittance == default_config().admittance  # the rest as shipped
     with pytest.raises(ParameterError):
-        tables.default_config(tables.parse_sets(["rho_d=9"]))  # out of range
+        default_config(parse_sets(["rho_d=9"]))  # out of range
     with pytest.raises(ParameterError):
-        tables.default_config(tables.parse_sets(["rules.anticipat=true"]))  # unknown
+        default_config(parse_sets(["rules.anticipat=true"]))  # unknown

@@ -1,7 +1,7 @@
 """``accompany bench faults``: the controller under sensing faults, clean vs. faulty.
 
 In-process, not the process graph (a graph run costs ~10 s of wall time per minute of
-sim; the sweep needs ~50 runs): :func:`accompany_ros.sim.runner.run_sensed` runs the sim
+sim; the sweep needs ~50 runs): :func:`accompany_ros.harness.runner.run_sensed` runs the sim
 world's person-pose source with its faults (dropout, latency and jitter, noise, range
 limit...) into the same runtime pipeline the ``controller`` node runs (gates, placement
 at the stamp, estimator, supervisor, control law, safety limiter). The metrics use the
@@ -36,11 +36,13 @@ from typing import Any
 import numpy as np
 
 from accompany_ros.bench import tables
+from accompany_ros.bench.pool import pool_map
+from accompany_ros.core.config import add_set_argument, configured
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, compute, sample_dt, trial_verdict
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.sim.runner import run_sensed
+from accompany_ros.harness.runner import run_sensed
 from accompany_ros.sim.world import SOURCES, SensorParams
 
 #: P_fail may differ from the clean run by at most this much (fraction)
@@ -158,8 +160,8 @@ def sweep(cfg: ControllerConfig, faults: Faults, source: str, trials: int, seed:
     for label, on in (("clean", False), ("faulty", True)):
         sensor = faults.sensor(source, on)
         follow = [(name, cfg, sensor, seed + k) for name in ("figure8", "straight") for k in range(seeds)]
-        rows = tables._pool_map(_follow_job, follow, workers)
-        fails = tables._pool_map(_trial_job, [(cfg, p, sensor, seed + i) for i, p in enumerate(placements)], workers)
+        rows = pool_map(_follow_job, follow, workers)
+        fails = pool_map(_trial_job, [(cfg, p, sensor, seed + i) for i, p in enumerate(placements)], workers)
         arms[label] = SweepArm(rows, sum(fails) / len(fails))
     return SweepResult(source, faults, trials, seed, arms["clean"], arms["faulty"])
 
@@ -191,7 +193,7 @@ def add_faults_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jitter", type=float, default=0.0, help="standard deviation of the latency (s)")
     parser.add_argument("--noise", type=float, default=0.03, help="added Gaussian pose noise (m)")
     parser.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
-    tables.add_set_argument(parser)
+    add_set_argument(parser)
     parser.set_defaults(func=run_faults)
 
 
@@ -203,7 +205,7 @@ def run_faults(args: argparse.Namespace) -> int:
     faults = Faults(args.dropout, args.latency, args.jitter, args.noise)
     workers = args.workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
-    res = sweep(tables.configured(args), faults, args.source, args.trials, args.seed, args.seeds, workers)
+    res = sweep(configured(args), faults, args.source, args.trials, args.seed, args.seeds, workers)
     res = dataclasses.replace(res, elapsed_s=round(time.perf_counter() - t0, 1))
     print(json.dumps(res.to_dict()) if args.json else format_sweep(res) + f"\n({res.elapsed_s} s on {workers} workers)")
     return 0 if all(res.passed.values()) else 1

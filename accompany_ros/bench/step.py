@@ -1,7 +1,7 @@
 """``accompany bench step``: the in-process runner's cost per control step.
 
-What is timed: each call of :meth:`accompany_ros.sim.runner.InProcessRun.step`, i.e. one
-control period of :func:`~accompany_ros.sim.runner.run` (person model state, controller
+What is timed: each call of :meth:`accompany_ros.harness.runner.InProcessRun.step`, i.e. one
+control period of :func:`~accompany_ros.harness.runner.run` (person model state, controller
 step with its avoidance term and limiter, base integration, the log row), with
 ``time.perf_counter_ns`` around the call. Scenario loading, the controller's construction
 and the metrics are not timed. A run that ends before ``--steps`` is restarted from a
@@ -9,7 +9,7 @@ fresh :class:`InProcessRun`, so any number of steps can be sampled.
 
 ``real_time_factor`` = simulated time / timed wall time (the mean step against the
 control period ``1 / rate_hz``), on one core. ``compiled``: whether the step ran the
-mypyc-compiled modules (:mod:`accompany_ros._compiled`; ``make`` builds them).
+mypyc-compiled modules (:mod:`accompany_ros.core._compiled`; ``make`` builds them).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 
 import accompany_ros
-from accompany_ros.bench.tables import default_config
+from accompany_ros.core.config import default_config
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.params import ControllerConfig
-from accompany_ros.sim.runner import InProcessRun
+from accompany_ros.harness.runner import InProcessRun
 from accompany_ros.sim.scenario import Scenario
 
 DEFAULT_SCENARIO = "figure8_obstacles"

@@ -33,15 +33,16 @@ from typing import Any
 
 import numpy as np
 
-from accompany_ros.bench.tables import _pool_map, add_set_argument, configured
+from accompany_ros.bench.pool import pool_map
 from accompany_ros.core.accompany import zeta_arrays
+from accompany_ros.core.config import add_set_argument, configured
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.files import load_yaml
 from accompany_ros.core.metrics import INTIMATE, RETURN_TOL
 from accompany_ros.core.params import ControllerConfig, config_dir
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.harness.runner import run
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
-from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario, ScenarioError
 
 #: (following method, avoidance) pairs compared in every place
@@ -129,7 +130,7 @@ def suite(cfg: ControllerConfig, seed: int, data: Path | None, workers: int,
             for method, avoidance in pairs:
                 c = dataclasses.replace(cfg, method=method, avoidance=avoidance)
                 jobs.append(({"scenario": name, "method": method, "avoidance": avoidance, "sensing": sense}, (sc, c)))
-    results = _pool_map(_job, [j[1] for j in jobs], workers)
+    results = pool_map(_job, [j[1] for j in jobs], workers)
     runs = [{**head, **res} for (head, _), res in zip(jobs, results, strict=True)]
     rate: dict[str, float] = {}
     for method, avoidance in pairs:

@@ -1,34 +1,19 @@
 """Formation change: beside the person where there is room, behind them (tandem) where
 there is not, and which side to walk on. The one home of these rules.
 
-The paper's controller is the default: in open space the robot walks beside the person
-at X_d (eq 4) and nothing here acts. Each control step :meth:`Formation.update` looks at
-the *slot*, the side-by-side pose X_d, over the next ``lookahead`` seconds of the
-person's predicted walk (constant speed and turn rate, :func:`accompany.predict_walk`):
+In open space the robot walks beside the person at X_d (eq 4, the paper) and nothing
+here acts. Each step :meth:`Formation.update` checks the *slot* X_d over the next
+``lookahead`` seconds of the person's predicted walk: it is blocked when an obstacle disc
+comes within ``robot_radius + margin`` of the slot, of the line person -> slot or of the
+line robot -> slot. Blocked anywhere ahead, the target moves within ``shift_time`` round
+the person's back to their own trail ``tandem_distance`` behind them; free over the
+whole lookahead for ``hold`` seconds, it comes back beside. With the robot's side
+blocked where the slot is now for ``side_after`` and the other side free for ``hold``,
+it comes back beside on the other side, round the person's back (:func:`choose_side`).
 
-* the slot is **blocked** when an obstacle (post, wall point, bystander, as discs) comes
-  within ``robot_radius + margin`` of the slot centre, or of the straight line from the
-  person to the slot, or (now) of the line from the robot to the slot (the robot has to
-  get there past it): too narrow a corridor, a doorway, a post on the robot's path,
-  people walking toward the pair;
-* **beside -> tandem** as soon as the slot is blocked anywhere within the lookahead: the
-  target moves, within ``shift_time``, round the person's back (polar: bearing and
-  distance from the person blend) to the point of the person's own trail
-  ``tandem_distance`` behind them (a robot following in their footsteps goes where they
-  could go, round an L-turn too). A target jumping there made the robot, which cannot
-  reverse, turn away and drive a loop;
-* **tandem -> beside** once the slot has been free over the whole lookahead for
-  ``hold`` seconds (hysteresis: a corridor of posts does not make it switch every post);
-* **side change** (:func:`choose_side`): while in tandem because the robot's side has
-  been blocked where the slot is now (not just ahead: a post on the path blocks the
-  lookahead for seconds, the slot itself only while passing it) for ``side_after``
-  seconds and the other side has been free over the lookahead for ``hold``,
-  the robot comes back beside on the other side. It goes there from behind the person,
-  so it changes side round their back, never across their front.
-
-``forced`` is true from the change to tandem until the robot is back beside (inside
-the comfort band, at most RETURN_TIME after the change back), so the metrics can tell
-time out of the band that the place forced from time the controller failed.
+``forced`` is true from the change to tandem until the robot is back beside, so the
+metrics can tell time out of the band that the place forced from time the controller
+failed. docs/modules.md (formation) has the reasons for each rule.
 """
 
 from __future__ import annotations
@@ -40,10 +25,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired, predict_walk, slots, walk_samples
+from accompany_ros.core.accompany import alpha_desired, predict_walk, slots, walk_samples
 from accompany_ros.core.motion import STANDING
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import FormationParams
+from accompany_ros.core.segments import point_segment, point_segment_distance
+from accompany_ros.core.types import PersonState, Pose
 
 #: the person's trail is kept at this spacing (m) ...
 TRAIL_STEP = 0.05
@@ -64,34 +51,20 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
     ``clearance`` of the slot or of the segment person -> slot."""
     if len(obstacles) == 0:
         return np.zeros(len(slot_xy), dtype=bool)
-    if len(obstacles) == 1:  # the same arithmetic on 1-D arrays, without broadcasting's overhead
+    if len(obstacles) == 1:  # 1-D arrays, without broadcasting's overhead
         ox, oy, r = obstacles[0].tolist()
-        ax, ay = person_xy[:, 0], person_xy[:, 1]
-        abx, aby = slot_xy[:, 0] - ax, slot_xy[:, 1] - ay
-        den = np.maximum(abx * abx + aby * aby, 1e-12)
-        u = np.minimum(np.maximum(((ox - ax) * abx + (oy - ay) * aby) / den, 0.0), 1.0)
-        return np.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance
-    a = person_xy[:, None, :]
-    ab = (slot_xy - person_xy)[:, None, :]
-    c = obstacles[None, :, :2]
-    # ndarray methods and minimum/maximum for clip: the same reductions, less call overhead
-    den = np.maximum((ab * ab).sum(axis=2), 1e-12)
-    u = np.minimum(np.maximum(((c - a) * ab).sum(axis=2) / den, 0.0), 1.0)
-    near = a + u[:, :, None] * ab
-    d = np.hypot(c[:, :, 0] - near[:, :, 0], c[:, :, 1] - near[:, :, 1]) - obstacles[None, :, 2]
-    return (d < clearance).any(axis=1)
+        return point_segment_distance(ox, oy, person_xy[:, 0], person_xy[:, 1], slot_xy[:, 0], slot_xy[:, 1]) - r \
+            < clearance
+    d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], person_xy[:, None, 0],
+                               person_xy[:, None, 1], slot_xy[:, None, 0], slot_xy[:, None, 1]) - obstacles[None, :, 2]
+    return np.asarray((d < clearance).any(axis=1))
 
 
 def _segment_blocked(ax: float, ay: float, bx: float, by: float, obstacles: list[list[float]],
                      clearance: float) -> bool:
     """:func:`blocked` for one segment a -> b on plain floats."""
-    abx, aby = bx - ax, by - ay
-    den = abx * abx + aby * aby
-    den = den if den > 1e-12 else 1e-12
     for ox, oy, r in obstacles:
-        u = ((ox - ax) * abx + (oy - ay) * aby) / den
-        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
-        if math.hypot(ox - (ax + u * abx), oy - (ay + u * aby)) - r < clearance:
+        if point_segment(ox, oy, ax, ay, bx, by) - r < clearance:
             return True
     return False
 
@@ -288,16 +261,9 @@ class Formation:
                        for o in obstacles.tolist()]
             return obstacles if all(touched) else obstacles[touched]
         path = np.array(pts)
-        a = path[:-1]
-        # every (segment, obstacle) pair at once: (S, 1) against (1, N), the same
-        # element-wise arithmetic as one segment at a time
-        ax, ay = a[:, :1], a[:, 1:]
-        e = path[1:] - a
-        ex, ey = e[:, :1], e[:, 1:]
-        den = np.maximum(ex * ex + ey * ey, 1e-12)
-        ox, oy = obstacles[None, :, 0], obstacles[None, :, 1]
-        u = np.clip(((ox - ax) * ex + (oy - ay) * ey) / den, 0.0, 1.0)
-        d = np.hypot(ox - (ax + u * ex), oy - (ay + u * ey)).min(axis=0)
+        # every (segment, obstacle) pair at once: (S, 1) against (1, N)
+        d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], path[:-1, :1], path[:-1, 1:],
+                                   path[1:, :1], path[1:, 1:]).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
         return obstacles[keep]
 
@@ -311,8 +277,8 @@ class Formation:
         self.pending = side
         self.tandem, self.forced, self.t_beside = True, True, None
 
-    def give_way(self, t: float, active: bool) -> None:
-        """The controller is giving way to a walker (:mod:`accompany_ros.core.giveway`):
+    def give_way_bystander(self, t: float, active: bool) -> None:
+        """The controller is giving way to a bystander (:mod:`accompany_ros.core.give_way_bystander`):
         forced from then on, and the way back beside after it counts as after tandem."""
         if active:
             self.forced, self.t_beside = True, None

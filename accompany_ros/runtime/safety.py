@@ -1,39 +1,24 @@
 """Safety limiter: the last word on every published command, whatever the control law said.
 
-Two rules, applied after the controller (and after the stop ramp) in this order:
+Applied after the controller (and after the stop ramp), in this order:
 
 1. **Clearance**: the robot's own motion may close the distance to the person or to an
-   obstacle only as fast as it can still stop before the hard minimum. For each object,
-   the closing speed caused by the command is ``v cos(phi)`` (``phi`` the bearing of the
-   object from the robot's heading; turning in place changes no centre distance), and it
-   is capped at the speed from which a brake at ``decel`` after ``reaction_time`` stops
-   within the free distance: ``v t_r + v^2 / (2 a) = gap``. A person walking toward the
-   robot uses up part of that budget. The rule only scales ``v`` toward zero; it never
-   creates motion (reversing away is the controller's business), and objects behind
-   the direction of motion do not limit it. The one exception: while the controller
-   makes way for the person (core/makeway.py) the person does not cap the command.
-   That command was chosen because it keeps more distance from their walk than
-   stopping does, and stopping is all this rule could do. Obstacles still cap it.
+   obstacle only as fast as it can still stop before the hard minimum: the closing
+   speed ``v cos(phi)`` is capped at the speed from which a brake at ``decel`` after
+   ``reaction_time`` stops within the free distance (a person walking toward the robot
+   uses up part of it). It only scales ``v`` toward zero, never creates motion. While
+   the controller gives way to the companion (core/give_way_companion.py) the person
+   does not cap the command, chosen as it keeps more distance than stopping; obstacles
+   still do.
 2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
-   again (the person re-acquired after ``person_lost``, odometry back, the node
-   re-enabled) the velocity box grows linearly over ``resume_ramp`` seconds, from the
-   speed of the last published command (0 after a full stop: it starts from rest) to the
-   full ``limits``; with the default 2 s, no command of the first second exceeds half
-   of ``v_max`` or ``w_max`` (the acceleration limits alone let a re-acquired person,
-   metres away by then, pull the command to the limits within a second).
-3. **Limits**: the velocity box and acceleration limits of :class:`limits.Limiter`, from
-   the last published command, so no command spike leaves the node even if the
-   controller was reset or produced NaN. On the stop path (``braking``) the deceleration
-   allowed toward zero is at least ``emergency_decel``/``emergency_dw``, so a small
-   ``limits.a_max`` can slow an ordinary command but never a stop.
+   again, the velocity box grows over ``resume_ramp`` from the last command's speed.
+3. **Limits**: the velocity box and acceleration limits of
+   :class:`~accompany_ros.core.limits.Limiter` from the last published command; the stop
+   path brakes at least at ``emergency_decel`` / ``emergency_dw``.
 
-All of ``safety.*`` (and ``limits.*``) are read-only once the node runs: they are set at
-start from the params file, and a peer on the network cannot switch them off or loosen
-them (``set_parameters`` is refused as read-only).
-
-Distances: person centre to robot centre (``person_min``, the 0.45 m intimate zone);
-obstacle edge to robot edge (``obstacle_min``). ``buffer`` is kept on top of both so that
-discrete steps and the base's lag do not cross the minimum.
+``safety.*`` and ``limits.*`` are read-only once the node runs. Distances: person centre
+to robot centre (``person_min``), obstacle edge to robot edge (``obstacle_min``), with
+``buffer`` on top of both. docs/modules.md (safety limiter) has the reasons.
 """
 
 from __future__ import annotations
@@ -44,9 +29,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
-from accompany_ros.core.limits import Limiter
+from accompany_ros.core.limits import Limiter, clamp, ramp, stopping_speed
 from accompany_ros.core.params import LimitParams, param
+from accompany_ros.core.types import PersonState, Pose
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
 
@@ -81,14 +66,6 @@ class SafetyStatus:
     clearance_person: float  # centre distance minus person_min (m)
     clearance_obstacle: float  # smallest edge clearance minus obstacle_min (m)
     scaled: bool  # the clearance rule changed v
-
-
-def stopping_speed(gap: float, decel: float, reaction_time: float) -> float:
-    """Largest speed from which ``v t_r + v^2/(2 a) <= gap`` (0 when there is no gap)."""
-    if gap <= 0.0:
-        return 0.0
-    at = decel * reaction_time
-    return -at + math.sqrt(at * at + 2.0 * decel * gap)
 
 
 class SafetyLimiter:
@@ -140,10 +117,10 @@ class SafetyLimiter:
         t = 0.0 if t < 0.0 else t + dt
         s = min(t / self.p.resume_ramp, 1.0)
         lim = self.limits
-        v_cap = v0 + s * (max(lim.v_max, -lim.v_min) - v0)
-        w_cap = w0 + s * (lim.w_max - w0)
-        v = min(max(v, -v_cap), v_cap)
-        w = min(max(w, -w_cap), w_cap)
+        v_cap = ramp(v0, max(lim.v_max, -lim.v_min), s)
+        w_cap = ramp(w0, lim.w_max, s)
+        v = clamp(v, -v_cap, v_cap)
+        w = clamp(w, -w_cap, w_cap)
         self._ramp = None if s >= 1.0 else (t, v0, w0)
         return v, w
     def limit(self, v: float, w: float, dt: float, braking: bool = False) -> tuple[float, float]:
@@ -161,22 +138,22 @@ class SafetyLimiter:
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
                  obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False,
-                 making_way: bool = False) -> tuple[float, float]:
-        """``making_way``: the controller is moving out of the person's own way
-        (core/makeway.py), with a command chosen to keep more distance over its look
+                 giving_way_companion: bool = False) -> tuple[float, float]:
+        """``giving_way_companion``: the controller is moving out of the person's own way
+        (core/give_way_companion.py), with a command chosen to keep more distance over its look
         ahead than stopping would: the person does not cap it (obstacles still do)."""
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
         if self.p.enabled:
-            v = self._clearance(v, robot, person, obstacles, making_way)
+            v = self._clearance(v, robot, person, obstacles, giving_way_companion)
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
         return self.limit(v, w, dt, braking)
 
     def _clearance(self, v: float, robot: Pose, person: PersonState | None,
-                   obstacles: NDArray[np.float64], making_way: bool = False) -> float:
+                   obstacles: NDArray[np.float64], giving_way_companion: bool = False) -> float:
         p = self.p
         hx, hy = math.cos(robot.th), math.sin(robot.th)
         cap = math.inf
@@ -190,7 +167,7 @@ class SafetyLimiter:
             toward = 0.0
             if p.person_motion and dist > 1e-9:
                 toward = max(-(dx * person.vx + dy * person.vy) / dist, 0.0)
-            c = math.inf if making_way else self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
+            c = math.inf if giving_way_companion else self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
             if c < cap:
                 cap, limiting = c, "person"
         for ox, oy, r in obstacles:

@@ -8,7 +8,7 @@ due at the current time, as the chosen source would produce them:
   pose is in the robot's base frame, at ~60 Hz, with noise that grows with range.
 * ``vicon``: motion capture, pose in the odom/world frame, sub-centimetre noise, ~100 Hz.
 
-Faults (issue 5): random dropouts, bursts of dropouts, a scheduled blackout, latency and
+Faults: random dropouts, bursts of dropouts, a scheduled blackout, latency and
 jitter, extra noise, a range limit, a one-sample glitch, wheel slip and bias, a delayed
 base (commands reach the wheels late) and odometry that dies.
 The beacon's yaw is deliberately NOT the walking direction (it sits in a pocket).
@@ -29,10 +29,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
+from accompany_ros.core.frames import FrameParams, Frames
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.params import BaseParams, param
-from accompany_ros.runtime.frames import FrameParams, Frames
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.sim.base import DiffDriveBase
 from accompany_ros.sim.places import Places
 from accompany_ros.sim.scenario import Scenario

@@ -1,6 +1,6 @@
 """The obstacle geometry every avoidance term shares (rows, clearance, bearing, target
 shaping); :mod:`accompany_ros.core.avoidance` re-exports it. A module of its own, not the
-package's ``__init__``, so that it compiles (:mod:`accompany_ros._compiled`)."""
+package's ``__init__``, so that it compiles (:mod:`accompany_ros.core._compiled`)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import Pose
 from accompany_ros.core.geometry import to_body, wrap
+from accompany_ros.core.types import Pose
 
 #: distance floor for potentials that diverge at contact, m
 MIN_DISTANCE = 0.02

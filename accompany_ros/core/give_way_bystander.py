@@ -1,39 +1,22 @@
-"""Giving way to a walker on a collision course: step aside, stop, or back off.
+"""Giving way to a bystander on a collision course: step aside, stop, or back off.
 
-A bystander who walks into a robot standing still is still a collision: the robot should
-have moved. Avoidance terms steer a moving robot round what is ahead of it; they do
-nothing for a walker coming at a robot that has stopped, or from the side, and a
-replayed (non-reactive) pedestrian never swerves. This rule is about people only
-(movers, rows (x, y, vx, vy, r), slower than ``min_speed`` are not walkers), and it acts
-on their predicted paths, not on any one place:
+A walker who walks into a robot standing still is still a collision. Avoidance terms
+steer a moving robot round what is ahead of it; they do nothing for a walker coming at
+a robot that has stopped, or from the side, and a replayed pedestrian never swerves.
+This rule is about people only (movers faster than ``min_speed``, rows (x, y, vx, vy,
+r)) and acts on their predicted paths:
 
-* **on a collision course**: going on at its current speed and turn rate, the robot's
-  closest approach to a walker (constant velocity, :func:`arc_approach`) comes
-  within ``keep = r_walker + r_robot + margin`` (centre to centre) within ``horizon``;
-* **way out**: the walker's path is a lane ``keep`` wide on either side of the line
-  through them along their velocity. The robot's way out is the nearest point outside
-  the lane (RELEASE beyond it) straight across the lane from where it is, on either
-  side. A side is refused when the straight move there passes a post or wall point,
-  when the way out lies in another walker's lane (reached within OTHERS_HORIZON
-  horizons: the robot waits there), or when the move, or the point straight across the
-  lane (a base turning on the way does not keep to the diagonal) against where the
-  person will be by then, comes within ``person_min + PERSON_MARGIN`` of them. Of the sides left the robot takes the one it reaches first
-  (turning at ``w_max`` and driving at ``speed``, forward or, when ``reverse_speed`` > 0,
-  backward). Already outside the lane it keeps the person's pace along the lane (a
-  pair gives way together; never across it, so it waits for a walker crossing ahead,
-  and only onto ground no walker's lane takes within ``horizon``). Walking on toward a
-  walker, the way out keeps ``margin`` twice (the closing speed is both speeds). With both sides refused it backs off along the walker's
-  direction, and with that refused too it stops;
-* the side (and forward or backward) is chosen once per walker and kept, like BD's
-  passing side (a side that flips midway walks the robot back into the lane), as long
-  as its way out stays free by the rules above (a walker who swerves the same way);
-* **release**: the walker has passed (their closest approach to the standing robot is
-  behind them), or neither the robot standing where it is nor its desired pose
-  (walking on with the person) is in their way within ``horizon``; then ``hold`` seconds more, and the follower takes over.
+* on a collision course (:func:`arc_approach` within ``r_walker + r_robot + margin``
+  inside ``horizon``) the robot heads for the nearest way out of the walker's lane that
+  keeps clear of posts, of the companion and of other walkers' lanes, on the side it
+  reaches first, forward or (``reverse_speed`` > 0) backward; with no side free it backs
+  off along the walker's direction, and failing that stops;
+* the side is chosen once per walker and kept while its way out stays free;
+* it lets go once the walker has passed or nobody is in their way, ``hold`` later.
 
-While it acts the controller publishes this command instead of the follower's (the
-formation counts the time as forced, and the way back beside as for tandem); the
-command limiter lets it reverse up to ``reverse_speed`` (the follower never reverses).
+While it acts its command replaces the follower's (the formation counts the time as
+forced), and the command limiter lets it reverse up to ``reverse_speed``.
+docs/modules.md (giving way to a bystander) has each condition in full.
 """
 
 from __future__ import annotations
@@ -43,10 +26,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose
 from accompany_ros.core.geometry import wrap
 from accompany_ros.core.native import mypyc_attr
-from accompany_ros.core.params import GiveWayParams
+from accompany_ros.core.params import GiveWayBystanderParams
+from accompany_ros.core.segments import point_segment_distance
+from accompany_ros.core.types import PersonState, Pose
 
 Array = NDArray[np.float64]
 
@@ -113,19 +97,11 @@ def moving_approach(movers: Array, pose: Pose, vel: tuple[float, float], horizon
     return tc, np.hypot(rx + wx * tc, ry + wy * tc)
 
 
-def _segment_distance(ax: float, ay: float, bx: float, by: float, px: Array, py: Array) -> Array:
-    """Distance of points (px, py) to the segment a -> b."""
-    ex, ey = bx - ax, by - ay
-    den = max(ex * ex + ey * ey, 1e-12)
-    u = np.clip(((px - ax) * ex + (py - ay) * ey) / den, 0.0, 1.0)
-    return np.asarray(np.hypot(px - ax - u * ex, py - ay - u * ey))
-
-
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
-class GiveWay:
+class GiveWayBystander:
     """The give-way rule's state: the walker and side committed to (see the module docstring)."""
 
-    def __init__(self, p: GiveWayParams, robot_radius: float, person_min: float, w_max: float) -> None:
+    def __init__(self, p: GiveWayBystanderParams, robot_radius: float, person_min: float, w_max: float) -> None:
         self.p = p
         self.robot_radius = robot_radius
         self.person_min = person_min
@@ -267,14 +243,14 @@ class GiveWay:
         ex, ey = ep
         if len(obstacles):
             o = self._static(np.asarray(obstacles, dtype=float), m)
-            d = _segment_distance(robot.x, robot.y, ex, ey, o[:, 0], o[:, 1]) - o[:, 2]
+            d = point_segment_distance(o[:, 0], o[:, 1], robot.x, robot.y, ex, ey) - o[:, 2]
             if np.any(d < self.robot_radius + OBSTACLE_MARGIN):
                 return False
         # the move there, and the point straight across the lane (a diff-drive base
         # turning on the way does not keep to the straight line), the person where they
         # will be when the robot gets there
         keep_person = self.person_min + (0.0 if squeeze else PERSON_MARGIN)
-        near = float(_segment_distance(robot.x, robot.y, ex, ey, np.array([person.x]), np.array([person.y]))[0])
+        near = float(point_segment_distance(np.array([person.x]), np.array([person.y]), robot.x, robot.y, ex, ey)[0])
         across = self._way_out(robot, m, keep, self._trial_side, squeeze, None) if self._trial_side else None
         if across is not None:
             t = math.hypot(across[0] - robot.x, across[1] - robot.y) / max(self.p.speed, 1e-3)
@@ -299,7 +275,7 @@ class GiveWay:
             return obstacles
         walker = np.zeros(len(obstacles), dtype=bool)
         for x, y, vx, vy, _ in m.tolist():
-            d = _segment_distance(x, y, x + vx * self.p.horizon, y + vy * self.p.horizon, obstacles[:, 0], obstacles[:, 1])
+            d = point_segment_distance(obstacles[:, 0], obstacles[:, 1], x, y, x + vx * self.p.horizon, y + vy * self.p.horizon)
             walker |= d < SAME_WALKER
         return obstacles[~walker]
 

@@ -33,6 +33,7 @@ MODULES = (
     "accompany_ros.core.geometry",
     "accompany_ros.core.motion",
     "accompany_ros.core.behaviour",
+    "accompany_ros.core.types",
     "accompany_ros.core.accompany",
     "accompany_ros.core.force",
     "accompany_ros.core.limits",
@@ -42,19 +43,21 @@ MODULES = (
     "accompany_ros.core.avoidance.bd",
     "accompany_ros.core.avoidance.apf",
     "accompany_ros.core.avoidance.vsm",
+    "accompany_ros.core.segments",
     "accompany_ros.core.formation",
-    "accompany_ros.core.giveway",
-    "accompany_ros.core.makeway",
+    "accompany_ros.core.give_way_bystander",
+    "accompany_ros.core.give_way_companion",
     "accompany_ros.core.controller",
     "accompany_ros.sim.base",
     "accompany_ros.sim.person",
     "accompany_ros.sim.places",
-    "accompany_ros.sim.runner",
+    "accompany_ros.harness.runner",
 )
 #: the mypyc group: one shared library for all of them
 GROUP = "accompany_ros._native"
 MANIFEST = "_compiled.json"
-PACKAGE_DIR = Path(__file__).resolve().parent
+#: the package folder (accompany_ros/), where the build puts its extension modules
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
 def source(module: str, root: Path = PACKAGE_DIR.parent) -> Path:
@@ -70,7 +73,7 @@ def hashes(root: Path = PACKAGE_DIR.parent) -> dict[str, str]:
 def write_manifest(root: Path) -> None:
     """Record what a build compiled (``setup.py`` calls this after building)."""
     data = {"cache_tag": sys.implementation.cache_tag, "sources": hashes(root)}
-    (root / "accompany_ros" / MANIFEST).write_text(json.dumps(data, indent=1) + "\n")
+    (root / "accompany_ros" / "core" / MANIFEST).write_text(json.dumps(data, indent=1) + "\n")
 
 
 def _built() -> bool:
@@ -81,7 +84,7 @@ def _built() -> bool:
 def fresh() -> bool:
     """Whether the manifest matches this interpreter and every source of the list."""
     try:
-        data = json.loads((PACKAGE_DIR / MANIFEST).read_text())
+        data = json.loads((PACKAGE_DIR / "core" / MANIFEST).read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and data.get("cache_tag") == sys.implementation.cache_tag \

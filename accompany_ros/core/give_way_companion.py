@@ -1,42 +1,20 @@
-"""Making way for the accompanied person: a short look ahead at the follower's command.
+"""Giving way to the companion, the accompanied person: a short look ahead at the
+follower's command.
 
 The follower tracks a place beside the person, and nothing in it moves the robot out of
-the person's own way. A person who turns into the robot's side, or walks off from a
-stand toward it, meets a robot that holds, slows down for a place that has swung behind
-it, or turns on the spot. The safety limiter only slows the robot's own motion toward
-the person; it never creates motion. A replayed person never swerves, and a real one
-should not have to.
+the person's own way: a person who turns into the robot's side, or walks off from a
+stand toward it, meets a robot that holds or turns on the spot, and the safety limiter
+only slows the robot. Every step the person walks on for ``horizon`` seconds (at their
+turn rate, and straight on) and the robot follows the follower's command, or brakes, at
+the acceleration limits. When both bring the two within ``intimate_radius + margin``,
+the rule takes, of the follower's command and a dynamic window about the measured
+velocity, the one that keeps the most distance (counted up to ``intimate_radius +
+clear``; ties go to the one ending nearest X_d; obstacle contact scores lowest) and
+steps toward it at the acceleration limits. While it acts the trigger is RELEASE
+farther out, and the safety limiter does not cap the command for the person.
 
-The check, every control step:
-
-* the person walks on for ``give_way.person_horizon`` seconds, read two ways from the
-  same state, at their turn rate and straight on (a turn-rate estimate can be wrong
-  either way);
-* the robot follows a command (v, w) from its measured velocity at the acceleration
-  limits. The follower's command is judged as the limiter will pass it: inside the
-  velocity box, never reversing;
-* it acts when both the follower's command and braking to a stop bring the two within
-  ``intimate_radius + give_way.person_margin``, centre to centre. Then it is the
-  person's walk that closes the distance. Where braking alone keeps it, the robot's own
-  approach is the safety limiter's to slow;
-* acting, it takes the command that keeps the most distance. The candidates are the
-  follower's command and a dynamic window about the measured velocity: the speeds and
-  turn rates the acceleration limits reach within WINDOW. Distance counts only up to
-  ``intimate_radius + give_way.person_clear``: beyond that every candidate is as good,
-  and the one that ends nearest where the follower's target (X_d) will be wins. Nearest
-  the follower's command instead, a robot ahead of the person on their path kept
-  walking ahead at their pace (the follower asked it to slow down, which the person's
-  walk does not allow) and never reached its side. A command that comes within
-  giveway.OBSTACLE_MARGIN of an obstacle disc scores lowest. The command steps from
-  the last one toward the chosen candidate at the acceleration limits, so it stays
-  continuous with the command limiter off (docs/tuning.md has what jumps cost). While
-  it acts, the trigger is RELEASE farther out (hysteresis), and the safety limiter does
-  not cap the command for the person (it does for obstacles): stopping is what the
-  check found worse. When the follower's own command keeps the most distance, it is
-  passed on the same way.
-
-The robot never reverses for it: the follower does not reverse beside a person, and a
-robot backing blind from a person who walks at it is no safer than one that turns away.
+The robot never reverses for it: backing blind from a person who walks at it is no
+safer than turning away. docs/modules.md (giving way to the companion) has the reasons.
 """
 
 from __future__ import annotations
@@ -47,10 +25,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, walk_samples
-from accompany_ros.core.giveway import OBSTACLE_MARGIN
+from accompany_ros.core.accompany import walk_samples
+from accompany_ros.core.give_way_bystander import OBSTACLE_MARGIN
+from accompany_ros.core.limits import clamp, step_toward
 from accompany_ros.core.native import mypyc_attr
-from accompany_ros.core.params import GiveWayParams, LimitParams
+from accompany_ros.core.params import GiveWayCompanionParams, LimitParams
+from accompany_ros.core.segments import point_segment
+from accompany_ros.core.types import PersonState, Pose
 
 #: prediction step, s
 STEP = 0.05
@@ -81,13 +62,6 @@ def person_paths(person: PersonState, horizon: float, step: float = STEP) -> lis
     return [turning, straight]
 
 
-def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
-    dx, dy = bx - ax, by - ay
-    dd = dx * dx + dy * dy
-    u = 0.0 if dd <= 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / dd, 0.0), 1.0)
-    return math.hypot(px - ax - u * dx, py - ay - u * dy)
-
-
 def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
                      dy: float) -> float:
     """Smallest distance between segments AB and CD (0 where they cross)."""
@@ -97,19 +71,19 @@ def segment_distance(ax: float, ay: float, bx: float, by: float, cx: float, cy: 
     d3, d4 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
     if d1 * d2 < 0.0 and d3 * d4 < 0.0:
         return 0.0
-    return min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy),
-               _point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by))
+    return min(point_segment(ax, ay, cx, cy, dx, dy), point_segment(bx, by, cx, cy, dx, dy),
+               point_segment(cx, cy, ax, ay, bx, by), point_segment(dx, dy, ax, ay, bx, by))
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
-class MakeWay:
+class GiveWayCompanion:
     """Replace a follower command that the person's own walk would run into."""
 
-    def __init__(self, p: GiveWayParams, limits: LimitParams, intimate_radius: float, robot_radius: float) -> None:
+    def __init__(self, p: GiveWayCompanionParams, limits: LimitParams, intimate_radius: float, robot_radius: float) -> None:
         self.p = p
         self.limits = limits
-        self.trigger = intimate_radius + p.person_margin
-        self.clear = intimate_radius + p.person_clear
+        self.trigger = intimate_radius + p.margin
+        self.clear = intimate_radius + p.clear
         self.robot_radius = robot_radius
         self.active = False
 
@@ -125,24 +99,24 @@ class MakeWay:
         ``target_vel``."""
         p, lim = self.p, self.limits
         limit = self.trigger + (RELEASE if self.active else 0.0)
-        if not p.person or self._braking_clear(robot, vel, person, limit):
+        if not p.enabled or self._braking_clear(robot, vel, person, limit):
             self.active = False
             return None
-        v = min(max(v, 0.0), lim.v_max)
-        w = min(max(w, -lim.w_max), lim.w_max)
-        paths = person_paths(person, p.person_horizon)
+        v = clamp(v, 0.0, lim.v_max)
+        w = clamp(w, -lim.w_max, lim.w_max)
+        paths = person_paths(person, p.horizon)
         # braking first: where it keeps the distance the follower's command is not looked at
         if self._closest(robot, vel, 0.0, 0.0, paths, [])[0] >= limit or \
                 self._closest(robot, vel, v, w, paths, [])[0] >= limit:
             self.active = False
             return None
         self.active = True
-        h = p.person_horizon
+        h = p.horizon
         gx, gy = target.x + target_vel[0] * h, target.y + target_vel[1] * h
         best: tuple[float, float] | None = None
         best_score = -math.inf
         dv, dw = lim.a_max * WINDOW, lim.dw_max * WINDOW
-        grid = [(min(max(vel[0] + sv * dv, 0.0), lim.v_max), min(max(vel[1] + sw * dw, -lim.w_max), lim.w_max))
+        grid = [(clamp(vel[0] + sv * dv, 0.0, lim.v_max), clamp(vel[1] + sw * dw, -lim.w_max, lim.w_max))
                 for sv in STEPS for sw in STEPS]
         discs = [(float(o[0]), float(o[1]), float(o[2])) for o in obstacles]
         for cv, cw in [(v, w)] + grid:
@@ -154,9 +128,7 @@ class MakeWay:
             return v, w  # the follower's own command makes way: the person must not stop it
         # a step from the last command toward it at the acceleration limits: continuous,
         # whether or not the command limiter runs
-        step_v, step_w = lim.a_max * dt, lim.dw_max * dt
-        return (last[0] + min(max(best[0] - last[0], -step_v), step_v),
-                last[1] + min(max(best[1] - last[1], -step_w), step_w))
+        return step_toward(last[0], best[0], lim.a_max * dt), step_toward(last[1], best[1], lim.dw_max * dt)
 
     def _braking_clear(self, robot: Pose, vel: tuple[float, float], person: PersonState, limit: float) -> bool:
         """A cheap sufficient test that braking keeps ``limit`` (most steps end here):
@@ -164,7 +136,7 @@ class MakeWay:
         within the sideways drift of its stopping turn, and the person within the sag of
         their turn off their straight path; the distance between the two segments, less
         both allowances, bounds the closest approach from below whatever the timing."""
-        lim, h = self.limits, self.p.person_horizon
+        lim, h = self.limits, self.p.horizon
         v0, w0 = vel[0], abs(vel[1])
         d_b = v0 * abs(v0) / (2.0 * lim.a_max)  # backward while reversing
         drift = abs(d_b) * min(w0 * w0 / (2.0 * lim.dw_max), math.pi)
@@ -183,12 +155,11 @@ class MakeWay:
         lim = self.limits
         x, y, th = robot.x, robot.y, robot.th
         v0, w0 = vel
-        dv, dw = v_cmd - v0, w_cmd - w0
         best = math.inf
         for k in range(len(paths[0])):
             t = STEP * (k + 1)
-            vk = v0 + math.copysign(min(abs(dv), lim.a_max * t), dv)
-            wk = w0 + math.copysign(min(abs(dw), lim.dw_max * t), dw)
+            vk = step_toward(v0, v_cmd, lim.a_max * t)
+            wk = step_toward(w0, w_cmd, lim.dw_max * t)
             th += wk * STEP
             x += vk * math.cos(th) * STEP
             y += vk * math.sin(th) * STEP

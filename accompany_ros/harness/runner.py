@@ -19,13 +19,14 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.accompany import PersonState, Pose, alpha_desired
+from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.behaviour import MODE_INDEX
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
+from accompany_ros.core.frames import FrameParams
 from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
+from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams
-from accompany_ros.runtime.frames import FrameParams
 from accompany_ros.runtime.perception import PerceptionParams, ScanPerception, predicted_discs
 from accompany_ros.runtime.pipeline import Pipeline
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
@@ -144,7 +145,7 @@ class InProcessRun:
         v, w = out.v, out.w
         if self.safety is not None:
             present = obstacles if self.env.places.static else self.env.present(t, pose, robot.v)
-            v, w = self.safety(v, w, self.dt, pose, ps, present, making_way=out.making_way)
+            v, w = self.safety(v, w, self.dt, pose, ps, present, giving_way_companion=out.giving_way_companion)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out),

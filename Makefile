@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-# Keep DDS traffic on loopback; tests pick their own ROS_DOMAIN_ID per process graph.
+# Keep DDS traffic on loopback; each test process holds ROS domain ids of its own (test/conftest.py).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
@@ -30,13 +30,16 @@ lint: $(BIN)/.installed
 	$(BIN)/ruff check accompany_ros test
 	$(BIN)/mypy accompany_ros
 
-test: lint $(BIN)/.compiled
-	$(BIN)/pytest
+# pytest-xdist: one worker per core (at most 8: each holds a block of ROS domains); a module
+# marked xdist_group (a costly module-scoped fixture) stays on one worker
+XDIST := -n auto --maxprocesses 8 --dist loadgroup
 
-# everything but the tests that start processes or a DDS graph, and the long in-process ones,
-# one worker per core
+test: lint $(BIN)/.compiled
+	$(BIN)/pytest $(XDIST)
+
+# everything but the tests that start processes or a DDS graph, and the long in-process ones
 test-fast: lint $(BIN)/.compiled
-	$(BIN)/pytest -n auto -m "not graph and not slow"
+	$(BIN)/pytest $(XDIST) -m "not graph and not slow"
 
 demo: $(BIN)/.compiled
 	$(BIN)/accompany demo

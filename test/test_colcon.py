@@ -12,7 +12,8 @@ import pytest
 
 from accompany_ros.bench.graph import pick_domain
 
-pytestmark = pytest.mark.graph  # starts processes or a DDS graph
+# starts processes or a DDS graph; one worker runs the module (its fixture is the colcon build)
+pytestmark = [pytest.mark.graph, pytest.mark.xdist_group("colcon")]
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -55,7 +56,7 @@ def test_installed_controller_refuses_bad_value(install: Path) -> None:
     pkg = install / "accompany_ros"
     site = next((pkg / "lib").glob("python3*/site-packages"))
     env = {**os.environ, "PYTHONPATH": str(site), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-           "ROS_DOMAIN_ID": str(pick_domain(0))}
+           "ROS_DOMAIN_ID": str(pick_domain())}
     params = pkg / "share" / "accompany_ros" / "config" / "controller.yaml"
     r = subprocess.run([sys.executable, str(pkg / "lib" / "accompany_ros" / "controller"), "--ros-args",
                         "--params-file", str(params), "-p", "rho_d:=99.0"],

@@ -18,6 +18,8 @@ from accompany_ros.evaluate.synth import our_topics, write_bag
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 
+pytestmark = pytest.mark.xdist_group("eval_formation")  # one worker runs the module: its fixture runs the crossing walkers
+
 
 @pytest.fixture(scope="module")
 def post_on_path() -> Trajectory:

@@ -30,6 +30,9 @@ EXACT = dict(rel=1e-6, abs=1e-6)
 HEADING_TOL = 0.005  # rad, estimated vs true walking direction (E_RMS alpha, beta)
 
 
+pytestmark = pytest.mark.xdist_group("eval_roundtrip")  # one worker runs the module: its fixtures run the figure-8s
+
+
 @pytest.fixture(scope="module")
 def figure8() -> Trajectory:
     return run(Scenario.load(config_dir() / "scenarios" / "figure8.yaml"), ControllerConfig())

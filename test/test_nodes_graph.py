@@ -8,7 +8,6 @@ noisy poses through the estimator, so the runs are close, not identical.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 from pathlib import Path
 
@@ -23,18 +22,14 @@ from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.sim.runner import run
 from accompany_ros.sim.scenario import Scenario
 
-pytestmark = pytest.mark.graph  # starts processes or a DDS graph
+# starts processes or a DDS graph; one worker runs the module (its fixture runs four graphs)
+pytestmark = [pytest.mark.graph, pytest.mark.xdist_group("nodes_graph")]
 
-_ids = itertools.count()
 CFG = ControllerConfig()
 #: bag vs in-process (m, rad, s)
 TOL_RHO_RMS = 0.03
 TOL_T_CONVERGE = 2.0
 TOL_T_UC = 0.5
-
-
-def domain_id() -> int:
-    return pick_domain(next(_ids))
 
 
 #: AmfiTrack's range-dependent noise needs a smoother person track than VICON: the shipped overlay
@@ -44,7 +39,7 @@ AMFITRACK_ESTIMATOR = read_ros_params(config_dir() / "amfitrack.yaml", "controll
 def graph(tmp: Path, scenario: str, source: str, **kw: object) -> tuple[GraphRun, GraphBag]:
     if source == "amfitrack":
         kw["controller"] = {**AMFITRACK_ESTIMATOR, **kw.get("controller", {})}  # type: ignore[dict-item]
-    r = run_graph(scenario, tmp, source=source, domain_id=domain_id(), **kw)  # type: ignore[arg-type]
+    r = run_graph(scenario, tmp, source=source, domain_id=pick_domain(), **kw)  # type: ignore[arg-type]
     assert r.returncodes["sim"] == 0, r.logs["sim"]
     assert not any(bad in "".join(r.logs.values()) for bad in ("Traceback", "[FATAL]")), r.logs
     return r, read_bag(r.bag, CFG)

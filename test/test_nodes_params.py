@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import subprocess
 import sys
 import time
@@ -11,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from accompany_ros.bench.graph import graph_env, pick_domain
 from accompany_ros.core.params import config_dir, load_params_file, read_ros_params
 from accompany_ros.runtime.estimator import EstimatorParams
 
@@ -19,14 +19,13 @@ pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 BIN = Path(sys.executable).parent
 
 
-def _env(offset: int) -> dict[str, str]:
-    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-            "ROS_DOMAIN_ID": str(201 + (os.getpid() + offset) % 30)}
+def _env() -> dict[str, str]:
+    return graph_env(pick_domain())
 
 
 def _controller(*ros_args: str, timeout: float = 20.0) -> subprocess.CompletedProcess[str]:
     cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"), *ros_args]
-    return subprocess.run(cmd, env=_env(0), capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=timeout)
 
 
 def test_out_of_range_value_is_refused_in_one_line() -> None:
@@ -48,7 +47,7 @@ def test_inconsistent_and_wrong_type_values_are_refused() -> None:
 
 def test_shipped_yaml_starts_and_stops_cleanly() -> None:
     cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")]
-    p = subprocess.Popen(cmd, env=_env(1), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     time.sleep(3.0)
     p.terminate()  # SIGTERM: clean shutdown, zero command published
     out, _ = p.communicate(timeout=15)
@@ -57,7 +56,7 @@ def test_shipped_yaml_starts_and_stops_cleanly() -> None:
 
 
 def test_sim_refuses_a_missing_scenario() -> None:
-    r = subprocess.run([str(BIN / "sim"), "--ros-args", "-p", "scenario:=nowhere"], env=_env(2),
+    r = subprocess.run([str(BIN / "sim"), "--ros-args", "-p", "scenario:=nowhere"], env=_env(),
                        capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nowhere" in r.stderr
 
@@ -73,7 +72,7 @@ def test_amfitrack_overlay_loads_over_the_shipped_yaml() -> None:
                                          if v != getattr(EstimatorParams(), k)} == set(flat)
     cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"),
            "--params-file", str(overlay)]
-    p = subprocess.Popen(cmd, env=_env(3), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     time.sleep(3.0)
     p.terminate()
     out, _ = p.communicate(timeout=15)

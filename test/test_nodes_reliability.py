@@ -34,13 +34,12 @@ pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 BIN = Path(sys.executable).parent
 CFG = ControllerConfig()
 SCENARIOS = config_dir() / "scenarios"
-_ids = iter(range(10, 10_000))
 STEP = 0.01  # s, the probe's base and person rate
 HEADING = 0.8  # rad, the person's walking direction
 
 
 def _env() -> dict[str, str]:
-    return graph_env(pick_domain(next(_ids)))
+    return graph_env(pick_domain())
 
 
 @contextlib.contextmanager

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import time
 from pathlib import Path
@@ -11,7 +10,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from accompany_ros.bench.graph import bin_dir, graph_env
+from accompany_ros.bench.graph import bin_dir, graph_env, pick_domain
 
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
@@ -41,7 +40,7 @@ def test_replay_publishes_every_message_in_order_on_time(tmp_path: Path) -> None
 
     bag = tmp_path / "bag"
     _bag(bag)
-    env = graph_env(150 + os.getpid() % 50)
+    env = graph_env(pick_domain())
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     got: list[tuple[float, float]] = []

@@ -26,11 +26,6 @@ pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 CFG = ControllerConfig()
 SCENARIOS = Path(__file__).parents[1] / "config" / "scenarios"
 BIN = Path(sys.executable).parent
-_n = iter(range(1000))
-
-
-def _domain() -> int:
-    return pick_domain(next(_n))
 
 
 def _cmd_stream(bag: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +53,7 @@ def _controller_with_probe(name: str) -> Iterator[tuple[Any, Any, list[str]]]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    domain = _domain()
+    domain = pick_domain()
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
     proc = subprocess.Popen([str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -79,7 +74,7 @@ def _controller_with_probe(name: str) -> Iterator[tuple[Any, Any, list[str]]]:
 
 def test_odometry_stops_then_the_robot_stops(tmp_path: Path) -> None:
     dead = 6.0
-    r = run_graph("straight_left", tmp_path, source="vicon", domain_id=_domain(),
+    r = run_graph("straight_left", tmp_path, source="vicon", domain_id=pick_domain(),
                   sim={"odom_dead_after": dead, "lockstep_timeout": 0.2})
     assert "Traceback" not in "".join(r.logs.values())
     t, cmd = _cmd_stream(r.bag)
@@ -97,7 +92,7 @@ def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
     it and the command does not move beyond its own noise. Judged within one run (two graph
     runs are not bitwise repeatable on a loaded machine: callback order varies)."""
     glitch = 8.0
-    r = run_graph("straight_left", tmp_path / "glitch", source="vicon", domain_id=_domain(),
+    r = run_graph("straight_left", tmp_path / "glitch", source="vicon", domain_id=pick_domain(),
                   sim={"seed": 3, "glitch_at": glitch, "glitch_size": 2.0})
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
     assert "person refused: jump" in r.logs["controller"]
@@ -119,7 +114,7 @@ def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: st
     sc.update(duration=18.0, obstacles=[post])
     f = tmp_path / "post.yaml"
     f.write_text(yaml.safe_dump(sc))
-    r = run_graph(str(f), tmp_path / "run", source="vicon", domain_id=_domain(),
+    r = run_graph(str(f), tmp_path / "run", source="vicon", domain_id=pick_domain(),
                   controller={"method": method, "avoidance": avoidance})
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
     data = read_bag(r.bag, CFG).log
@@ -267,7 +262,7 @@ def test_a_peer_turning_avoidance_and_formation_off_leaves_the_post_clear(tmp_pa
     sc.update(duration=14.0, obstacles=[post])
     f = tmp_path / "post.yaml"
     f.write_text(yaml.safe_dump(sc))
-    domain = _domain()
+    domain = pick_domain()
     env = graph_env(domain)
     for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
         os.environ.setdefault(k, env[k])

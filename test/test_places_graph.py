@@ -21,7 +21,7 @@ CFG = ControllerConfig()
 
 def test_laser_only_corridor_and_post(tmp_path: Path) -> None:
     sc = Scenario.load_named("corridor_post_scan")
-    r = run_graph("corridor_post_scan", tmp_path, source="vicon", domain_id=pick_domain(0),
+    r = run_graph("corridor_post_scan", tmp_path, source="vicon", domain_id=pick_domain(),
                   controller={"scan_topic": "scan"})
     assert r.returncodes["sim"] == 0, r.logs["sim"]
     assert "Traceback" not in "".join(r.logs.values()), r.logs

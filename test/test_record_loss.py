@@ -5,7 +5,6 @@ unwritable folder is one line at start, 10x the demo's rates are recorded in ful
 from __future__ import annotations
 
 import json
-import os
 import random
 import signal
 import subprocess
@@ -16,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from accompany_ros.bench import record_load
-from accompany_ros.bench.graph import pick_domain
+from accompany_ros.bench.graph import graph_env, pick_domain
 from accompany_ros.bench.record_load import recorded, start_load_pub, start_record
 from accompany_ros.evaluate.repair import repair
 
@@ -28,13 +27,12 @@ FLUSH = 0.5  # s, the recorder's default flush period
 LOSS_BOUND = FLUSH + 0.5
 
 
-def _env(offset: int) -> dict[str, str]:
-    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-            "ROS_DOMAIN_ID": str(101 + (os.getpid() * 3 + offset) % 90)}
+def _env() -> dict[str, str]:
+    return graph_env(pick_domain())
 
 
 def test_sigkill_loses_at_most_the_last_flush(tmp_path: Path) -> None:
-    env = _env(0)
+    env = _env()
     bag = tmp_path / "bag"
     rec = start_record(bag, env, tmp_path / "record.log")
     pub = start_load_pub(env, tmp_path / "pub.json", duration=6.0, factor=1.0)
@@ -72,14 +70,14 @@ def test_unwritable_folder_is_one_line_at_start(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     for target in (blocker / "bag", Path("/proc/accompany_bag")):  # tests run as root: permissions do not stop it
-        r = subprocess.run([str(BIN / "record"), "--output", str(target)], env=_env(1), capture_output=True,
+        r = subprocess.run([str(BIN / "record"), "--output", str(target)], env=_env(), capture_output=True,
                            text=True, timeout=30)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"record: cannot create bag {target}"), r
 
 
 def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
-    r = record_load.measure(record_load.TARGET_FACTOR, 4.0, tmp_path, pick_domain(2))
+    r = record_load.measure(record_load.TARGET_FACTOR, 4.0, tmp_path, pick_domain())
     print("published, recorded at 10x:", r["topics"])
     # a stop signal is no exception in a callback (the events executor logs those as FATAL)
     assert "FATAL" not in (tmp_path / "record.log").read_text()
@@ -90,7 +88,7 @@ def test_ten_times_the_demo_rates_drops_nothing(tmp_path: Path) -> None:
 
 
 def test_duration_ends_the_recording_with_a_complete_bag(tmp_path: Path) -> None:
-    env = _env(3)
+    env = _env()
     bag = tmp_path / "bag"
     pub = start_load_pub(env, tmp_path / "pub.json", duration=30.0, factor=1.0)
     r = subprocess.run([str(BIN / "record"), "--output", str(bag), "--cmd-vel-twist", "--duration", "3"], env=env,

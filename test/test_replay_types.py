@@ -22,12 +22,11 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from accompany_ros.bench.graph import bin_dir, graph_env
+from accompany_ros.bench.graph import bin_dir, graph_env, pick_domain
 from accompany_ros.nodes import interfaces
 from accompany_ros.nodes.replay_node import offered_qos, split_ros_args
 
 NAV2 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bags" / "nav2_cm_moving_obstacle"
-DOMAIN = 190  # this test file's ROS_DOMAIN_ID range: 190-199
 
 
 def test_interface_types_come_from_the_ament_index() -> None:
@@ -99,7 +98,7 @@ def test_replay_refuses_a_non_interface_type_without_importing_it(tmp_path: Path
     _sentinel_package(tmp_path / "site", marker)
     bag = tmp_path / "bag"
     _evil_bag(bag)
-    env = graph_env(DOMAIN)
+    env = graph_env(pick_domain())
     env["PYTHONPATH"] = os.pathsep.join([str(tmp_path / "site"), env.get("PYTHONPATH", "")])
     # the sentinel is importable in this environment: the refusal is by policy, not by chance
     probe = subprocess.run([str(bin_dir() / "python"), "-c", "import evilpkg.msg"], env=env,
@@ -123,9 +122,9 @@ def test_replay_skips_uninstalled_topics_and_plays_the_rest() -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    env = graph_env(DOMAIN + 1)
+    env = graph_env(pick_domain())
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN + 1)
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     got = {"cmd": 0, "clock": 0}
     try:
         node = rclpy.create_node("replay_nav2_probe", context=ctx)

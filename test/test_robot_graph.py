@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from accompany_ros.bench.graph import pick_domain
 from accompany_ros.core.geometry import to_body, wrap
 from accompany_ros.core.metrics import COMFORT_BAND
 from accompany_ros.core.params import ControllerConfig
@@ -30,13 +31,8 @@ pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 CFG = ControllerConfig()
-_n = iter(range(1000))
 #: wall time a process may take to come up on a loaded 2-core machine (s)
 START_TIMEOUT = 60.0
-
-
-def _domain() -> int:
-    return 170 + (os.getpid() * 3 + next(_n)) % 20
 
 
 def readme_commands() -> list[list[str]]:
@@ -109,7 +105,7 @@ class Graph:
 
 @contextlib.contextmanager
 def graph(tmp: Path) -> Iterator[Graph]:
-    g = Graph(tmp, _domain())
+    g = Graph(tmp, pick_domain())
     try:
         yield g
     finally:
@@ -291,7 +287,7 @@ def test_twist_subscriber_on_a_stamped_topic_and_mixed_clocks_are_one_line_each(
 
 
 def _controller(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(_domain())}
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(pick_domain())}
     return subprocess.run([str(BIN / "controller"), "--ros-args", "--params-file", "config/controller.yaml", *args],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
 
@@ -317,7 +313,7 @@ def _lockstep_run(tmp: Path, source: str, sim: dict[str, Any], controller: dict[
 
     if source == "amfitrack":  # the beacon's shipped tracker tuning, as on the robot
         controller = {**read_ros_params(ROOT / "config" / "amfitrack.yaml", "controller"), **controller}
-    r = run_graph("straight_left", tmp, source=source, domain_id=_domain(), sim=sim, controller=controller)
+    r = run_graph("straight_left", tmp, source=source, domain_id=pick_domain(), sim=sim, controller=controller)
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values()), r.logs
     return read_bag(r.bag, CFG).log.metrics()
 

@@ -21,6 +21,7 @@ import pytest
 import yaml
 
 from accompany_ros import cli
+from accompany_ros.bench.graph import graph_env, pick_domain
 from accompany_ros.core.files import InputFileError, load_yaml
 
 BIN = Path(sys.executable).parent
@@ -209,8 +210,7 @@ def _measured(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float,
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-            "ROS_DOMAIN_ID": str(201 + os.getpid() % 30)}
+    return graph_env(pick_domain())
 
 
 @pytest.mark.graph

@@ -6,6 +6,7 @@ are the ROS part."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import os
 import random
 import signal
@@ -27,6 +28,8 @@ from accompany_ros.sim.scenario import Scenario, resolve
 #: wall-time bound for one graph run beyond the scenario's own length (s)
 RUN_MARGIN = 60.0
 STOP_TIMEOUT = 10.0  # s to wait for a process after SIGINT
+#: the highest ROS domain id whose ports Fast DDS can form (7400 + 250 * id + offsets < 65536)
+MAX_DOMAIN = 232
 
 
 #: the overlays that turn the shipped real-time setup into a lockstep run on the sim's /clock
@@ -44,10 +47,16 @@ def bin_dir() -> Path:
     return Path(sys.executable).parent
 
 
-def pick_domain(k: int) -> int:
-    """A ROS domain id for this process's k-th private graph: from ``ACCOMPANY_DOMAINS``
-    ("150-169") when set, so that people sharing a machine stay apart, otherwise 1-200
-    spread by the pid."""
+#: how many private graphs this process has asked pick_domain for
+_graphs = itertools.count()
+
+
+def pick_domain() -> int:
+    """A ROS domain id for a new private graph of this process: from ``ACCOMPANY_DOMAINS``
+    ("150-169") when set, so that people sharing a machine stay apart (the test suite gives
+    each of its processes a range of its own), otherwise 1-200, spread by the pid. A
+    process-wide count moves on at every call, so no two of its graphs share a domain
+    until the range is used up."""
     lo, hi = 1, 200
     spec = os.environ.get("ACCOMPANY_DOMAINS", "")
     if spec:
@@ -56,7 +65,9 @@ def pick_domain(k: int) -> int:
             lo, hi = int(a), int(b or a)
         except ValueError as err:
             raise GraphError(f"ACCOMPANY_DOMAINS: expected lo-hi, got {spec!r}") from err
-    return lo + (os.getpid() * 7 + k) % (hi - lo + 1)
+        if not 0 <= lo <= hi <= MAX_DOMAIN:
+            raise GraphError(f"ACCOMPANY_DOMAINS: expected lo-hi within 0-{MAX_DOMAIN}, got {spec!r}")
+    return lo + (os.getpid() * 7 + next(_graphs)) % (hi - lo + 1)
 
 
 def localhost_profile() -> Path:

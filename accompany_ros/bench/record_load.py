@@ -120,7 +120,7 @@ def run_record(args: argparse.Namespace) -> int:
     if any(f <= 0.0 for f in args.factors) or args.duration <= 0.0:
         raise GraphError("bench record: factors and duration must be positive")
     with tempfile.TemporaryDirectory(prefix="bench_record_") as tmp:
-        runs = [measure(f, args.duration, Path(tmp) / f"x{f:g}", pick_domain(k)) for k, f in enumerate(args.factors)]
+        runs = [measure(f, args.duration, Path(tmp) / f"x{f:g}", pick_domain()) for f in args.factors]
     at_target = [r for r in runs if r["factor"] == TARGET_FACTOR]
     met = all(r["lost_reliable"] == 0 and r["lost_best_effort"] == 0 for r in at_target) if at_target else None
     if args.json:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import service_calls
 import yaml
 
 from accompany_ros.bench.graph import pick_domain, read_bag, run_graph
@@ -72,9 +73,20 @@ def _controller_with_probe(name: str) -> Iterator[tuple[Any, Any, list[str]]]:
         out.append(proc.communicate(timeout=15)[0])
     assert proc.returncode == 0 and "Traceback" not in out[0], out[0]
 
+
+def _straight_left(tmp: Path, duration: float) -> str:
+    """The shipped straight walk ended after ``duration`` s (a scenario file in ``tmp``):
+    a graph run no longer than its test looks."""
+    sc = yaml.safe_load((SCENARIOS / "straight_left.yaml").read_text())
+    sc["duration"] = duration
+    f = tmp / "straight_left.yaml"
+    f.write_text(yaml.safe_dump(sc))
+    return str(f)
+
+
 def test_odometry_stops_then_the_robot_stops(tmp_path: Path) -> None:
     dead = 6.0
-    r = run_graph("straight_left", tmp_path, source="vicon", domain_id=pick_domain(),
+    r = run_graph(_straight_left(tmp_path, 12.0), tmp_path / "run", source="vicon", domain_id=pick_domain(),
                   sim={"odom_dead_after": dead, "lockstep_timeout": 0.2})
     assert "Traceback" not in "".join(r.logs.values())
     t, cmd = _cmd_stream(r.bag)
@@ -92,7 +104,7 @@ def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
     it and the command does not move beyond its own noise. Judged within one run (two graph
     runs are not bitwise repeatable on a loaded machine: callback order varies)."""
     glitch = 8.0
-    r = run_graph("straight_left", tmp_path / "glitch", source="vicon", domain_id=pick_domain(),
+    r = run_graph(_straight_left(tmp_path, glitch + 3.0), tmp_path / "glitch", source="vicon", domain_id=pick_domain(),
                   sim={"seed": 3, "glitch_at": glitch, "glitch_size": 2.0})
     assert r.returncodes["sim"] == 0 and "Traceback" not in "".join(r.logs.values())
     assert "person refused: jump" in r.logs["controller"]
@@ -130,16 +142,11 @@ def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: st
 
 def _parameter_services(node: Any, ex: Any) -> tuple[Any, Any, Any]:
     """The controller's set/get parameter clients, and a call that spins ``ex`` until the
-    answer comes (at most 10 s)."""
+    answer comes (a request left unanswered is sent again: test/service_calls.py)."""
     from rcl_interfaces.srv import GetParameters, SetParameters
 
     def call(client: Any, req: Any) -> Any:
-        fut = client.call_async(req)
-        end = time.monotonic() + 10.0
-        while not fut.done() and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        assert fut.done()
-        return fut.result()
+        return service_calls.call(client, req, ex)
 
     setp = node.create_client(SetParameters, "/controller/set_parameters")
     getp = node.create_client(GetParameters, "/controller/get_parameters")
@@ -165,7 +172,9 @@ def test_a_rejected_change_leaves_the_controller_untouched_and_says_why() -> Non
         assert vals == [1.0, "admittance", 0.45, 0.45]
         ok = SetParameters.Request(parameters=[Parameter("rho_d", value=1.2).to_parameter_msg()])
         assert call(setp, ok).results[0].successful  # type: ignore[attr-defined]
-    assert "parameters applied: rho_d" in out[0] and out[0].count("parameters applied") == 1, out[0]
+    # only the accepted change was applied (once, or again if its first request went unanswered)
+    applied = [ln for ln in out[0].splitlines() if "parameters applied" in ln]
+    assert applied and all(ln.endswith("parameters applied: rho_d") for ln in applied), out[0]
 
 def test_a_person_pose_before_the_first_odometry_does_not_turn_the_robot_round() -> None:
     """Motion capture can deliver the person before the base's first odometry. The track
@@ -283,14 +292,7 @@ def test_a_peer_turning_avoidance_and_formation_off_leaves_the_post_clear(tmp_pa
                                                     Parameter("formation.enabled", value=False).to_parameter_msg()])
             # a request lost while the controller's services come up (a first call that
             # never answers) is sent again: what is asserted is that the change is taken
-            ok = False
-            for _ in range(3):
-                fut = setp.call_async(req)
-                ex.spin_until_future_complete(fut, timeout_sec=10.0)
-                if fut.done():
-                    ok = all(r.successful for r in fut.result().results)
-                    break
-            applied.append(ok)
+            applied.append(all(r.successful for r in service_calls.call(setp, req, ex).results))
             node.create_subscription(Clock, "/clock", lambda m: None, 10)  # now the sim may start
             node.create_subscription(Odometry, "odom", lambda m: None, 10)
             while not stop.is_set():

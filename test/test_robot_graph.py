@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import service_calls
 
 from accompany_ros.bench.graph import pick_domain
 from accompany_ros.core.geometry import to_body, wrap
@@ -245,8 +246,7 @@ def test_disabled_controller_is_silent_teleop_drives_and_reenabled_it_ramps_up(t
         g.node.destroy_timer(timer)
         g.spin(1.5)  # teleop gone: the base brakes on its command timeout
         n_before = len(cmd)
-        future = client.call_async(SetBool.Request(data=True))
-        assert g.spin(10.0, until=future.done) and future.result().success
+        assert service_calls.call(client, SetBool.Request(data=True), g.ex).success
         assert g.spin(5.0, until=lambda: any(c[1] != "teleop" for c in cmd[n_before:]))
         g.spin(1.2)
     mine = [c for c in cmd[n_before:] if c[1] != "teleop"]

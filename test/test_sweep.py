@@ -150,9 +150,10 @@ def test_ctrl_c_keeps_the_finished_points_and_the_rerun_does_the_rest(tmp_path: 
     import time
 
     # a part goes to disk every FLUSH_PERIOD s: the sweep must outlast a few of them on a
-    # fast machine (a 60 s walk is about 0.25 s of CPU) for the interrupt to find points left
-    n = 2 * 2 * 48
-    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": list(range(48)),
+    # fast machine (a 60 s walk is about 0.25 s of CPU: 12 s on two workers, six periods)
+    # for the interrupt to find points left
+    n = 2 * 2 * 24
+    spec = _spec_file(tmp_path, {**SMALL, "scenarios": ["straight_left", "straight_right"], "seeds": list(range(24)),
                                  "duration": 60.0})
     out = tmp_path / "out"
     cmd = [str(Path(sys.executable).parent / "accompany"), "sweep", str(spec), "--out", str(out), "--workers", "2"]

@@ -94,7 +94,7 @@ def test_bag_agrees_with_in_process_runner(runs: dict[tuple[str, str], tuple[Gra
 
 def test_no_collision_with_a_post_by_the_path(tmp_path: Path) -> None:
     sc = yaml.safe_load((Path(__file__).parents[1] / "config" / "scenarios" / "straight_left.yaml").read_text())
-    sc.update(duration=20.0, obstacles=[[8.0, 1.3, 0.3]])
+    sc.update(duration=14.0, obstacles=[[8.0, 1.3, 0.3]])  # passed at about 8 s
     f = tmp_path / "post.yaml"
     f.write_text(yaml.safe_dump(sc))
     _, bag = graph(tmp_path / "run", str(f), "vicon")

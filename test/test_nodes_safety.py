@@ -122,8 +122,8 @@ def test_a_2m_glitch_for_one_sample_changes_nothing(tmp_path: Path) -> None:
 @pytest.mark.parametrize("method,avoidance", [("admittance", "apf"), ("pid", "vsm")])
 def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: str, avoidance: str) -> None:
     sc = yaml.safe_load((SCENARIOS / "straight_left.yaml").read_text())
-    post = [9.0, 1.0, 0.3]  # on the robot's path, 1 m left of the person
-    sc.update(duration=18.0, obstacles=[post])
+    post = [9.0, 1.0, 0.3]  # on the robot's path, 1 m left of the person: closest at about 9 s
+    sc.update(duration=14.0, obstacles=[post])
     f = tmp_path / "post.yaml"
     f.write_text(yaml.safe_dump(sc))
     r = run_graph(str(f), tmp_path / "run", source="vicon", domain_id=pick_domain(),
@@ -134,6 +134,7 @@ def test_safety_limiter_keeps_the_minima_in_the_graph(tmp_path: Path, method: st
     clear = clearance(data.robot[:, :2], np.array([post]), CFG.robot_radius)
     p = SafetyParams()
     assert rho[data.t > 1.0].min() >= p.person_min and clear.min() >= p.obstacle_min, (rho.min(), clear.min())
+    assert data.robot[-1, 0] > 11.0, data.robot[-1]  # past the post
     lim = CFG.limits
     acc = np.abs(np.diff(data.cmd, axis=0)) / np.diff(data.t)[:, None]
     assert acc[:, 0].max() <= lim.a_max + 1e-6 and acc[:, 1].max() <= lim.dw_max + 1e-6

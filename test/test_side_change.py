@@ -10,6 +10,9 @@ walking person's front, held off at 0.567 m, and took 12.9-18.4 s."""
 
 from __future__ import annotations
 
+import functools
+from typing import Any
+
 import pytest
 
 from accompany_ros.bench.side_change import side_change
@@ -22,11 +25,20 @@ from accompany_ros.sim.scenario import Scenario
 COMPLETE_WITHIN = 8.0  # s
 NEVER_NEARER = 0.6  # m
 
+#: one worker runs the module: three tests judge the one straight-walk change (a deterministic run)
+pytestmark = pytest.mark.xdist_group("side_change")
+
 
 def _straight() -> Scenario:
     return Scenario.from_dict({"name": "straight_long", "duration": 40.0, "side": "left",
                                "person": {"model": "straight", "speed": 1.0, "start": [1.0, 0.0, 0.0]},
                                "robot": {"start_relative": [0.0, 1.0, 0.0]}})
+
+
+@functools.cache
+def _straight_change() -> dict[str, Any]:
+    """The side change 8 s into the straight walk with the shipped configuration."""
+    return side_change(_straight(), default_config(), 8.0)
 
 
 @pytest.mark.parametrize("at", [8.0, 16.0, 24.0])
@@ -37,12 +49,12 @@ def test_a_side_change_on_the_figure8_completes_in_time_and_keeps_its_distance(a
 
 
 def test_a_side_change_on_a_straight_walk_never_breaks_the_safety_bound() -> None:
-    r = side_change(_straight(), default_config(), 8.0)
+    r = _straight_change()
     assert r["t_complete"] is not None and r["min_person_distance"] >= SafetyParams().person_min, r
 
 
 def test_a_side_change_on_a_straight_walk_completes_in_time_and_keeps_its_distance() -> None:
-    r = side_change(_straight(), default_config(), 8.0)
+    r = _straight_change()
     assert r["t_complete"] is not None and r["t_complete"] <= COMPLETE_WITHIN, r
     assert r["min_person_distance"] >= NEVER_NEARER, r
 
@@ -51,7 +63,7 @@ def test_a_side_change_goes_round_the_back_only_with_its_rule() -> None:
     """Switched off, the controller starts over on the new side and crosses the walking
     person's front: slower and nearer than round their back."""
     off = side_change(_straight(), without(default_config(), "side_change_behind"), 8.0)
-    on = side_change(_straight(), default_config(), 8.0)
+    on = _straight_change()
     assert off["min_person_distance"] < NEVER_NEARER <= on["min_person_distance"], (off, on)
     assert off["t_complete"] is None or off["t_complete"] > on["t_complete"], (off, on)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import select
 import subprocess
 import sys
 import time
@@ -17,6 +18,9 @@ from accompany_ros.runtime.estimator import EstimatorParams
 pytestmark = pytest.mark.graph  # starts processes or a DDS graph
 
 BIN = Path(sys.executable).parent
+#: wall time a process may take to come up on a loaded 2-core machine (s), and how long it then runs
+START_TIMEOUT = 60.0
+RUN_S = 0.5
 
 
 def _env() -> dict[str, str]:
@@ -45,13 +49,25 @@ def test_inconsistent_and_wrong_type_values_are_refused() -> None:
     assert r.returncode == 2 and "rho_d" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_shipped_yaml_starts_and_stops_cleanly() -> None:
-    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml")]
+def _ready_then_terminated(cmd: list[str]) -> tuple[int, str]:
+    """Start ``cmd``, wait until it says 'controller ready' (START_TIMEOUT at most: a loaded
+    machine is slow to start it), let it run RUN_S, then SIGTERM it; (exit code, output)."""
     p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(3.0)
+    assert p.stdout is not None
+    head, end = "", time.monotonic() + START_TIMEOUT
+    while "controller ready" not in head and p.poll() is None and time.monotonic() < end:
+        if select.select([p.stdout], [], [], 0.5)[0]:
+            head += p.stdout.readline()
+    time.sleep(RUN_S)
     p.terminate()  # SIGTERM: clean shutdown, zero command published
     out, _ = p.communicate(timeout=15)
-    assert p.returncode == 0, out
+    return p.returncode, head + out
+
+
+def test_shipped_yaml_starts_and_stops_cleanly() -> None:
+    code, out = _ready_then_terminated([str(BIN / "controller"), "--ros-args", "--params-file",
+                                        str(config_dir() / "controller.yaml")])
+    assert code == 0, out
     assert "controller ready" in out and "Traceback" not in out
 
 
@@ -70,10 +86,6 @@ def test_amfitrack_overlay_loads_over_the_shipped_yaml() -> None:
     est = load_params_file(EstimatorParams, overlay, "controller", "estimator.")
     assert est != EstimatorParams() and {f"estimator.{k}" for k, v in dataclasses.asdict(est).items()
                                          if v != getattr(EstimatorParams(), k)} == set(flat)
-    cmd = [str(BIN / "controller"), "--ros-args", "--params-file", str(config_dir() / "controller.yaml"),
-           "--params-file", str(overlay)]
-    p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(3.0)
-    p.terminate()
-    out, _ = p.communicate(timeout=15)
-    assert p.returncode == 0 and "controller ready" in out and "Traceback" not in out, out
+    code, out = _ready_then_terminated([str(BIN / "controller"), "--ros-args", "--params-file",
+                                        str(config_dir() / "controller.yaml"), "--params-file", str(overlay)])
+    assert code == 0 and "controller ready" in out and "Traceback" not in out, out

@@ -29,6 +29,7 @@ $(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
 lint: $(BIN)/.installed
 	$(BIN)/ruff check accompany_ros test
 	$(BIN)/mypy accompany_ros
+	$(BIN)/mypy --strict accompany_ros/core accompany_ros/runtime accompany_ros/evaluate
 
 test: lint $(BIN)/.compiled
 	$(BIN)/pytest

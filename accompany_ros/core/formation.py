@@ -53,8 +53,9 @@ def blocked(person_xy: NDArray[np.float64], slot_xy: NDArray[np.float64], obstac
         return np.zeros(len(slot_xy), dtype=bool)
     if len(obstacles) == 1:  # 1-D arrays, without broadcasting's overhead
         ox, oy, r = obstacles[0].tolist()
-        return point_segment_distance(ox, oy, person_xy[:, 0], person_xy[:, 1], slot_xy[:, 0], slot_xy[:, 1]) - r \
-            < clearance
+        near: NDArray[np.bool_] = point_segment_distance(ox, oy, person_xy[:, 0], person_xy[:, 1], slot_xy[:, 0],
+                                                         slot_xy[:, 1]) - r < clearance
+        return near
     d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], person_xy[:, None, 0],
                                person_xy[:, None, 1], slot_xy[:, None, 0], slot_xy[:, None, 1]) - obstacles[None, :, 2]
     return np.asarray((d < clearance).any(axis=1))
@@ -265,7 +266,8 @@ class Formation:
         d = point_segment_distance(obstacles[None, :, 0], obstacles[None, :, 1], path[:-1, :1], path[:-1, 1:],
                                    path[1:, :1], path[1:, 1:]).min(axis=0)
         keep = d - obstacles[:, 2] < self.robot_radius
-        return obstacles[keep]
+        kept: NDArray[np.float64] = obstacles[keep]
+        return kept
 
     def request_side(self, side: str) -> None:
         """Go to ``side`` round the person's back (rule side_change_behind): tandem first,

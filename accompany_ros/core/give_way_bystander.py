@@ -123,7 +123,8 @@ class GiveWayBystander:
         if movers is None or len(movers) == 0:
             return np.zeros((0, 5))
         m = np.asarray(movers, dtype=float).reshape(-1, 5)
-        return m[np.hypot(m[:, 2], m[:, 3]) >= self.p.min_speed]
+        moving: NDArray[np.float64] = m[np.hypot(m[:, 2], m[:, 3]) >= self.p.min_speed]
+        return moving
 
     def step(self, t: float, robot: Pose, vel: tuple[float, float], person: PersonState, desired: Pose,
              movers: Array | None, obstacles: Array) -> tuple[float, float] | None:

@@ -116,7 +116,8 @@ def bystander_clearance(robot_xy: Array, bystanders: Array | None, robot_radius:
         return np.full(len(robot_xy), np.inf)
     d = np.hypot(bystanders[:, :, 0] - robot_xy[:, None, 0], bystanders[:, :, 1] - robot_xy[:, None, 1])
     d = np.where(np.isfinite(d), d, np.inf)
-    return np.min(d, axis=1) - BYSTANDER_RADIUS - robot_radius
+    out: NDArray[np.float64] = np.min(d, axis=1) - BYSTANDER_RADIUS - robot_radius
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

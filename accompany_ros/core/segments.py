@@ -66,7 +66,8 @@ def distance(points: Array, walls: Array) -> Array:
     """Distance of every point (N, 2) to the nearest segment (inf without segments)."""
     if len(walls) == 0:
         return np.full(len(np.asarray(points).reshape(-1, 2)), np.inf)
-    return np.min(closest_points(points, walls)[0], axis=1)
+    out: NDArray[np.float64] = np.min(closest_points(points, walls)[0], axis=1)
+    return out
 
 
 def sample(walls: Array, spacing: float) -> Array:

@@ -148,7 +148,9 @@ def our_topics(t: Array, robot: Array, person: Array, cmd: Array, *, person_fram
     tpl = Templates(ts or typestore())
     pt = t if person_t is None else person_t
     rt = t if robot_t is None else robot_t
-    ns = lambda x: t0_ns + np.round(np.asarray(x) * 1e9).astype(np.int64)  # noqa: E731 - int64: exact ns
+    def ns(x: Array) -> NDArray[np.int64]:  # int64: exact ns
+        return t0_ns + np.round(np.asarray(x) * 1e9).astype(np.int64)
+
     pose = person
     if person_frame not in ("odom", "map", "world"):
         rx, ry = np.interp(pt, rt, robot[:, 0]), np.interp(pt, rt, robot[:, 1])

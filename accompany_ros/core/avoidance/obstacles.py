@@ -87,7 +87,8 @@ def clearance(robot_xy: NDArray[np.float64], obstacles: NDArray[np.float64], rob
     if len(obstacles) == 0:
         return np.full(len(robot_xy), np.inf)
     d = np.hypot(robot_xy[:, None, 0] - obstacles[None, :, 0], robot_xy[:, None, 1] - obstacles[None, :, 1])
-    return np.min(d - obstacles[None, :, 2], axis=1) - robot_radius
+    out: NDArray[np.float64] = np.min(d - obstacles[None, :, 2], axis=1) - robot_radius
+    return out
 
 
 def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robot_radius: float,

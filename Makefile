@@ -29,6 +29,7 @@ $(BIN)/.compiled: $(BIN)/.installed $(COMPILED_SOURCES)
 lint: $(BIN)/.installed
 	$(BIN)/ruff check accompany_ros test
 	$(BIN)/mypy accompany_ros
+	$(BIN)/mypy --strict accompany_ros/core accompany_ros/runtime accompany_ros/evaluate
 
 # pytest-xdist: one worker per core (at most 8: each holds a block of ROS domains); a module
 # marked xdist_group (a costly module-scoped fixture) stays on one worker

@@ -124,7 +124,7 @@ controller:
       wait_for_reference: true  # inner loop: ahead of a walking reference that comes up, wait facing the person's way
       closing_cap: true  # close on the tracked point no faster than the base can brake to its speed
       arc_cap: true  # a turn beyond w_max keeps its arc in the band's outer half
-      anticipate: true  # replace the command where another keeps the band better over the person's plausible futures
+      anticipate: false  # replace the command where another keeps the band better over the person's plausible futures
       step_back: true  # beside a person who steps back, step back with them
     mpc:  # the sampling MPC (accompany_ros/core/planner.py): method mpc, and bench walks --bound
       horizon: 2.5  # s, planning horizon

@@ -87,7 +87,7 @@ WHERE: dict[str, tuple[Any, str]] = {
     "step_back": (lambda: _script("step_back"), "truth"),
 }
 #: rules that are off in the shipped configuration (measured, kept behind their switch)
-OFF_BY_DEFAULT: set[str] = set()
+OFF_BY_DEFAULT = {"anticipate"}
 #: the estimator's rules act on a real walk seen through VICON with 3 cm of noise
 ESTIMATOR_RULES = [r.name for r in RULES if r.stage == "estimator"]
 

@@ -340,11 +340,11 @@ def test_too_far_counts_lagging_not_intruding() -> None:
 def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
     from accompany_ros.core.params import ParameterError
 
-    sets = parse_sets(["rules.anticipate=false", "rho_d=1.1", "side=right"])
-    assert sets == {"rules.anticipate": False, "rho_d": 1.1, "side": "right"}
+    sets = parse_sets(["rules.anticipate=true", "rho_d=1.1", "side=right"])
+    assert sets == {"rules.anticipate": True, "rho_d": 1.1, "side": "right"}
     cfg = default_config(sets)
-    assert not cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
-    assert default_config().rules.anticipate  # shipped on
+    assert cfg.rules.anticipate and cfg.rho_d == 1.1 and cfg.side == "right"
+    assert not default_config().rules.anticipate  # shipped off
     assert cfg.admittance == default_config().admittance  # the rest as shipped
     with pytest.raises(ParameterError):
         default_config(parse_sets(["rho_d=9"]))  # out of range

@@ -27,7 +27,7 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
     for item in items or []:
         name, sep, raw = item.partition("=")
         if not sep or not name:
-            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=false")
+            raise UsageError(f"--set {item!r}: expected NAME=VALUE, e.g. rules.anticipate=true")
         low = raw.strip().lower()
         out[name] = True if low == "true" else False if low == "false" else _number_or_text(raw.strip())
     return out
@@ -36,7 +36,7 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     """``--set NAME=VALUE`` (repeatable): a controller parameter on top of config/controller.yaml."""
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
-                        help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=false "
+                        help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=true "
                              "(repeatable)")
 
 

@@ -256,7 +256,7 @@ class RulesParams:
                                      "the person's way")
     closing_cap: bool = param(True, "close on the tracked point no faster than the base can brake to its speed")
     arc_cap: bool = param(True, "a turn beyond w_max keeps its arc in the band's outer half")
-    anticipate: bool = param(True, "replace the command where another keeps the band better over the "
+    anticipate: bool = param(False, "replace the command where another keeps the band better over the "
                              "person's plausible futures")
     step_back: bool = param(True, "beside a person who steps back, step back with them")
 

@@ -19,6 +19,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from accompany_ros.bench import (
         demo,
+        doc_figures,
         faults,
         flood,
         person_fit,
@@ -58,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_suite_arguments(bsub.add_parser("suite", help="every method in corridors, doorways, crowds (config/scenarios/suite)"))
     tune.add_tune_arguments(bsub.add_parser(
         "tune-avoidance", help="the same random search of BD, APF and VSM gains on Table 4 training placements"))
+    doc_figures.add_report_arguments(bsub.add_parser(
+        "report", help="run the benches the docs quote and render docs/results.md (--ablations: docs/design.md)"))
 
     tables.add_run_arguments(sub.add_parser("run", help="run one scenario in-process and print its metrics"))
     sweep.add_sweep_arguments(sub.add_parser(

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: test test-fast demo lint bench clean
+.PHONY: test test-fast demo lint bench results ablations clean
 
 $(BIN)/.installed: requirements.txt setup.py setup.cfg package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,16 @@ demo: $(BIN)/.compiled
 bench: $(BIN)/.compiled
 	$(BIN)/accompany bench table3
 	$(BIN)/accompany bench table4 --trials 200 --seed 1
+
+# every bench docs/results.md quotes (about half an hour on 2 cores), their JSON in
+# build/results/, then docs/results.md; `accompany bench report --from build/results --write`
+# renders again without running
+results: $(BIN)/.compiled
+	$(BIN)/accompany bench report --write
+
+# each rule off: Table 3, Table 4 and the real walks, rendered into docs/design.md
+ablations: $(BIN)/.compiled
+	$(BIN)/accompany bench report --ablations --write
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info accompany_ros/core/_compiled.json

@@ -250,7 +250,7 @@ def test_the_gaits_sway_is_notched_out_of_the_turn_rate_but_no_turn_is() -> None
     circle at 1 m/s the turn rate is 1/3 rad/s within 1 %, and over a 0.6 rad bend the
     reported rate integrates to the same turn as the chord's, within 0.02 rad. (The
     rate drives the inner loop's feed-forward, which carried the sway 0.25 s late into
-    a weave of the robot, docs/tuning.md.)"""
+    a weave of the robot, docs/design.md.)"""
     plain, notched = EstimatorParams(sway_stride=0.0), EstimatorParams()
     for speed in (0.8, 1.2):
         assert _sway_rate_rms(notched, 1.4, speed) < 0.2 * _sway_rate_rms(plain, 1.4, speed)

@@ -65,7 +65,7 @@ class AdmittanceParams:
     the paper's structure and its force (gamma = 3, n = 3) and choose a slower, critically
     damped filter: the trade is a smoother approach (lower V_RMS) for a longer
     convergence time. The paper's value is in each parameter's description; the reasons
-    are in docs/tuning.md.
+    are in docs/design.md.
     """
 
     m_xy: float = param(1.0, "virtual mass i on x and y (retuned; paper 0.01)", "kg", 1e-4, 1e3)

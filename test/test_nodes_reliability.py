@@ -246,7 +246,7 @@ def test_the_control_loop_keeps_its_rate_under_obstacle_floods() -> None:
     66-77 commands per second; the gap bound is what fails it. The rate target itself
     (90 % of the quiet rate, gaps under 100 ms) is the benchmark's, since how many
     ticks a healthy loop loses to a flood depends on the machine and on what else runs
-    on its cores (docs/results.md)."""
+    on its cores (``accompany bench flood``)."""
     r = flood.measure(phase=3.0)
     ph = r["phases"]
     print(json.dumps(r))

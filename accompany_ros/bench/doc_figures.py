@@ -86,9 +86,11 @@ def _git(*args: str) -> str:
 
 
 def commit() -> dict[str, Any]:
-    """HEAD's short hash, and whether the code or configuration differs from it."""
-    dirty = bool(_git("status", "--porcelain", "--", "accompany_ros", "config", "setup.py"))
-    return {"commit": _git("rev-parse", "--short=10", "HEAD") or "unknown", "dirty": dirty}
+    """HEAD's short hash, and the files of the code or configuration that differ from it."""
+    changed = [line[3:] for line in _git("status", "--porcelain", "--", "accompany_ros", "config",
+                                          "setup.py").splitlines() if line.strip()]
+    return {"commit": _git("rev-parse", "--short=10", "HEAD") or "unknown", "dirty": bool(changed),
+            "changed": changed}
 
 
 def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
@@ -140,15 +142,7 @@ def step_mark() -> float:
 def save(path: Path, record: dict[str, Any]) -> None:
     """Write ``record`` as JSON to ``path`` atomically (a reader never sees half a file)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(record, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, json.dumps(record, indent=1) + "\n")
 
 
 def bench_argv(bench: Bench, data: Path, workers: int) -> list[str]:
@@ -236,9 +230,16 @@ def provenance(rec: dict[str, Any]) -> str:
     load = m.get("load_avg_1min")
     load_s = f", load average {load:.1f}" if isinstance(load, (int, float)) else ""
     wall = f", {rec['wall_s']:.0f} s wall" if isinstance(rec.get("wall_s"), (int, float)) else ""
-    dirty = " (with uncommitted changes)" if rec.get("dirty") else ""
+    dirty = _dirty(rec)
     return (f"*`{rec['command']}`: {rec.get('date', '?')}, commit {rec.get('commit', '?')}{dirty}; "
             f"{m.get('cores', '?')} cores, {m.get('cpu', '?')}{speed}{load_s}{wall}.*")
+
+
+def _dirty(rec: dict[str, Any]) -> str:
+    if not rec.get("dirty"):
+        return ""
+    changed = rec.get("changed")
+    return f" with uncommitted changes to {', '.join(changed)}" if changed else " with uncommitted changes"
 
 
 def _skipped(rec: dict[str, Any]) -> list[str] | None:
@@ -370,9 +371,9 @@ def render_walks(recs: Sequence[dict[str, Any]]) -> list[str]:
            "Every ETH/UCY track of the files named in the command with at least 12 s and 5 m of walking, the robot "
            "starting 2 m beside the person, both sides. *vicon* is the robot's own chain (the sim's VICON source "
            "into the runtime pipeline: gates, estimator, supervisor, controller, safety limiter), *truth* the "
-           "true person state. The summed T_uc is split by what the person was doing at each out-of-band sample "
-           "(`bench.real_walks.situations`: before the robot first reached its place; standing, or walking off "
-           "within 1 s of standing; turning, more than 0.3 rad over the last 1 s; else walking); *too far* is the "
+           "true person state. The summed T_uc is split by what the person is doing at each out-of-band sample "
+           "(`bench.real_walks.situations`: approach, until the robot first reaches its place; standing, or "
+           "walking off within 1 s of standing; turning, more than 0.3 rad over the last 1 s; else walking); *too far* is the "
            "part with the robot beyond 1.2 m rather than within 0.6 m, with the median over the runs that lagged "
            "of how far beyond 1.2 m each got. *time in band* is the mean share of each run with 0.6 <= rho <= "
            "1.2 m counted from the first sample.", ""]
@@ -381,7 +382,7 @@ def render_walks(recs: Sequence[dict[str, Any]]) -> list[str]:
             out += [*skip, ""]
             continue
         r = rec["result"]
-        out += [f"{r['sensing']}, {r['tracks']} tracks of {', '.join(r['files'])} (both sides: "
+        out += [f"{r['sensing']}, {r['tracks']} track{'s' if r['tracks'] != 1 else ''} of {', '.join(r['files'])} (both sides: "
                 f"{2 * r['tracks']} runs per method):", "",
                 *_table(WALKS_HEAD, [_walk_row(m, s) for m, s in r["methods"].items()]), ""]
         first = next(iter(r["methods"]))
@@ -473,7 +474,8 @@ def render_results(recs: dict[str, dict[str, Any]]) -> str:
     lines += [*render_walks([recs["walks-vicon"], recs["walks-truth"]]), ""]
     lines += [*render_suite(recs["suite"]), ""]
     lines += ["## Not in this report", "",
-              "These measure the process graph or take long; run them by hand (docs/modules.md describes each):", ""]
+              "These measure the process graph or take long; run them by hand (`--help` and each bench's module "
+              "docstring say what they measure):", ""]
     lines += [f"* `{cmd}`: {what}." for cmd, what in OTHER_BENCHES]
     return "\n".join(lines) + "\n"
 
@@ -624,7 +626,7 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
                      f"{', '.join(unreachable)}.")
     if unmeasured:
         lines.append(f"Not measured yet (`accompany bench report --ablations --only NAMES`): {', '.join(unmeasured)}.")
-    lines += ["", f"*{shipped['date']}, commit {shipped['commit']}{' (with uncommitted changes)' if shipped.get('dirty') else ''}; "
+    lines += ["", f"*{shipped['date']}, commit {shipped['commit']}{_dirty(shipped)}; "
               f"{m['cores']} cores, {m['cpu']}, `bench step` p50 {m['step_p50_us']:.1f} µs, load average "
               f"{m['load_avg_1min']}; the shipped row's benches took {sum(shipped['wall_s'].values()):.0f} s wall.*"]
     return "\n".join(lines)
@@ -651,10 +653,18 @@ def splice(doc: str, section: str, where: str) -> str:
 
 
 def write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically, with the mode a plain ``open`` would give."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 # --- the command ---------------------------------------------------------------------

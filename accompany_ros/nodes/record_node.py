@@ -11,8 +11,8 @@ has no summary or metadata.yaml; ``accompany bag repair`` restores them.)
 
 Throughput: rclpy's C++ EventsExecutor dispatches a message in well under half the time
 of the Python SingleThreadedExecutor, with which a loaded box fell behind at ten times the
-demo's rates and lost messages in the subscription queue (``accompany bench record``,
-docs/results.md). That executor logs an exception raised in a callback as FATAL, so the callbacks here
+demo's rates and lost messages in the subscription queue (``accompany bench record``
+measures it). That executor logs an exception raised in a callback as FATAL, so the callbacks here
 never raise: the end of ``--duration`` and a failed write set ``stop``, a stop signal sets
 ``stop_requested``, and the loop ends on either.
 

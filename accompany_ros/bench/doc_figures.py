@@ -574,7 +574,7 @@ def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> 
 def _t3(rec: dict[str, Any], traj: str) -> str:
     r = next(x for x in rec["table3"]["runs"] if x["trajectory"] == traj and x["method"] == "admittance")
     e = r["e_rms"]
-    return f"{r['t_uc']:.1f} s; {e['rho']:.3f} / {e['alpha']:.3f} / {e['beta']:.3f}"
+    return f"{r['t_uc']:.1f} s; {e['rho']:.3f} / {e['alpha']:.3f} / {e['beta']:.3f}; {r['min_person_distance']:.2f} m"
 
 
 def _walk_cell(rec: dict[str, Any], key: str) -> str:
@@ -588,8 +588,8 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
     """The ablation section of docs/design.md from the rule files in ``folder`` (the
     shipped row is required; a rule without a file is named as not measured)."""
     shipped = load_ablation(folder / "shipped.json")
-    head = ["rule off", "`--set`", "Table 3 straight: T_uc; E_RMS rho / alpha / beta",
-            "Table 3 figure-8: T_uc; E_RMS rho / alpha / beta", "Table 4 P_fail bd / apf / vsm / bd2",
+    head = ["rule off", "`--set`", "Table 3 straight: T_uc; E_RMS rho / alpha / beta; closest",
+            "Table 3 figure-8: T_uc; E_RMS rho / alpha / beta; closest", "Table 4 P_fail bd / apf / vsm / bd2",
             "walks truth: T_uc 0, summed T_uc, closest", "walks vicon: T_uc 0, summed T_uc, closest"]
 
     def row(label: str, sets: str, rec: dict[str, Any]) -> list[str]:
@@ -599,6 +599,7 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
 
     rows = [row("none (shipped)", "-", shipped)]
     measured, unmeasured, unreachable = [], [], []
+    recs = [shipped]
     for r in rule_rows:
         path = folder / f"{r['name']}.json"
         if not path.is_file():
@@ -609,6 +610,7 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
             unreachable.append(r["name"])
             continue
         measured.append(r["name"])
+        recs.append(rec)
         rows.append(row(f"`{r['name']}`", f"`{r['switch']}={off_value(r['off'])}`", rec))
     cmds = shipped["commands"]
     m = shipped["machine"]
@@ -626,9 +628,12 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
                      f"{', '.join(unreachable)}.")
     if unmeasured:
         lines.append(f"Not measured yet (`accompany bench report --ablations --only NAMES`): {', '.join(unmeasured)}.")
-    lines += ["", f"*{shipped['date']}, commit {shipped['commit']}{_dirty(shipped)}; "
-              f"{m['cores']} cores, {m['cpu']}, `bench step` p50 {m['step_p50_us']:.1f} µs, load average "
-              f"{m['load_avg_1min']}; the shipped row's benches took {sum(shipped['wall_s'].values()):.0f} s wall.*"]
+    commits = ", ".join(dict.fromkeys(f"{x['commit']}{_dirty(x)}" for x in recs))
+    marks = [x["machine"]["step_p50_us"] for x in recs if x["machine"].get("step_p50_us") is not None]
+    walls = [sum(x["wall_s"].values()) for x in recs[1:]]
+    lines += ["", f"*{recs[0]['date']} to {recs[-1]['date']}, commit {commits}; {m['cores']} cores, {m['cpu']}, "
+              f"`bench step` p50 {min(marks):.1f}-{max(marks):.1f} µs before each row"
+              + (f"; a rule's row took {min(walls):.0f}-{max(walls):.0f} s wall.*" if walls else ".*")]
     return "\n".join(lines)
 
 

@@ -631,7 +631,8 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
     commits = ", ".join(dict.fromkeys(f"{x['commit']}{_dirty(x)}" for x in recs))
     marks = [x["machine"]["step_p50_us"] for x in recs if x["machine"].get("step_p50_us") is not None]
     walls = [sum(x["wall_s"].values()) for x in recs[1:]]
-    lines += ["", f"*{recs[0]['date']} to {recs[-1]['date']}, commit {commits}; {m['cores']} cores, {m['cpu']}, "
+    dates = sorted(str(x["date"]) for x in recs)
+    lines += ["", f"*{dates[0]} to {dates[-1]}, commit {commits}; {m['cores']} cores, {m['cpu']}, "
               f"`bench step` p50 {min(marks):.1f}-{max(marks):.1f} µs before each row"
               + (f"; a rule's row took {min(walls):.0f}-{max(walls):.0f} s wall.*" if walls else ".*")]
     return "\n".join(lines)

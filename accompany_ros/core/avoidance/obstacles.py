@@ -104,7 +104,7 @@ def clear_target(target: Pose, robot: Pose, obstacles: NDArray[np.float64], robo
     obstacle the target slides round the arc on the robot's side, level with it. (Moved
     radially, a target entering the obstacle sat on the near side, behind a robot already
     beside the obstacle, which stalled there; then it jumped to the far side: see
-    docs/tuning.md.)"""
+    docs/design.md.)"""
     x, y = target.x, target.y
     for i, (ox, oy, r) in enumerate(rows(obstacles)):
         keep = r + robot_radius + margin

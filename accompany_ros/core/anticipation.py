@@ -1,56 +1,26 @@
-"""Anticipation: keep the robot where every plausible next motion of the person stays
-within reach of the comfort band (issue 28, step 3).
+"""Anticipation (rule ``anticipate``): keep the robot where every plausible next motion
+of the person stays within reach of the comfort band.
 
-The following method (admittance, PID or VSM) gives the nominal command; this shaper
-looks HORIZON seconds ahead over a small set of the person's futures and replaces the
-command where another one keeps the band markedly better in the worst of them.
+The following method's command (admittance, PID, VSM, MPC) is the nominal motion. Every
+PERIOD this shaper rolls the base's unicycle (limits and LAG) HORIZON seconds forward
+under candidate commands (the follower's and a window about the measured velocity, each
+held COMMIT s, then a recourse pursuit of the place) against the person's futures
+(:func:`futures`, from the person model fitted over whole data files: on at their
+velocity and turn rate, speeding up at SPEED_UP to TOP_SPEED, or WALK_OFF_ACCEL below
+WALK_OFF_SPEED, stopping at STOP_DECEL; a standing person stays). Cost: time outside the
+comfort band (NEAR_WEIGHT inside it, CLOSE_WEIGHT more inside CLOSE); score: the worst
+future plus MEAN_WEIGHT times the mean. The follower's command is kept unless another
+scores TOLERANCE better (HYSTERESIS on the way back).
 
-Person futures (:func:`futures`), from the person model fitted over whole data files
-(``accompany bench person-model``, docs/person-model.md, pooled over biwi_hotel,
-crowds_zara01, crowds_zara03 and students001; no figure read off a track):
+Constraints on every candidate and future: never nearer the person than the follower's
+command within GUARD; never toward the person faster than the base brakes in the room
+left (CLOSING_GUARD); never nearer an obstacle than the follower's command within the
+avoidance's reach (the avoidance term does not act on a shaped command). The controller
+calls it only once the robot is beside the person again after the avoidance last acted,
+and not while an obstacle shapes the motion or the place is forced.
 
-* walking (faster than motion.STANDING): on at their velocity and turn rate (constant
-  velocity, CV error 0.20 m at 1 s p95); speeding up at SPEED_UP (max_speed_up_accel,
-  p99 of the walking longitudinal acceleration, 0.42 m/s^2) up to TOP_SPEED
-  (max_walking_speed, p99, 1.92 m/s); slowing to a stop at STOP_DECEL (max_stop_decel,
-  p95 of the peak deceleration before a stop, 0.65 m/s^2). Turning about (that stop,
-  then a walk-off straight back at WALK_OFF_ACCEL; TURN_ABOUT) was measured and is off:
-  a slow walker stops within the horizon, the walk back becomes the worst future, and
-  hedging for it the robot turned round on the spot and was then walked into;
-* standing (slower than motion.STANDING): staying (STANDING_FUTURES 1). The walk-offs
-  (STANDING_FUTURES 2: at WALK_OFF_ACCEL, the constant acceleration that covers the p95
-  reach in 1 s, 0.94 m/s^2, straight ahead of their facing, at half the cone and at the
-  cone's edge either way, CONE the p95 walk-off angle 121 degrees, and straight back, a
-  turn-about: 17 % of walk-offs) were measured and are off: the worst of so wide a cone
-  is always a walk-off away from the robot, and hedging for it the robot crept toward
-  the standing person and turned to face them, then met the walk-off ahead turned away
-  (docs/anticipation.md). A walk-off is anticipated once it has begun: a walker slower
-  than WALK_OFF_SPEED (the model's walk-offs reaching 0.8 m/s) speeds up at
-  WALK_OFF_ACCEL, not SPEED_UP.
-
-Robot: the unicycle with the base's limits (v in [0, v_max], |w| <= w_max, a_max,
-dw_max) and its first-order lag (sim/base.py's lag_tau, LAG). A candidate command is
-held for COMMIT seconds, then the robot follows a recourse law for the rest of the
-horizon (:func:`_rollout`: a pursuit of the nearest point at rho_d from the person,
-with the person's velocity fed forward); a candidate is judged by what it leaves the
-robot able to do, not by holding it for the whole horizon, so a stop ahead (which the
-base brakes for far faster than a person) does not forbid keeping up with a speed-up.
-
-Cost per future: the time integral of the distance outside the comfort band (NEAR_WEIGHT
-times more inside its inner edge), and
-CLOSE_WEIGHT times that below CLOSE (the intimate zone's edge with margin). Score: the
-worst future's cost plus MEAN_WEIGHT times the mean (ties between futures the robot can
-do nothing about). Candidates: the follower's command and a window about the measured
-velocity (what the acceleration limits reach within WINDOW). The follower's command is
-kept unless another scores TOLERANCE (m s) better, and once replaced it takes over
-again only where it scores as well as the best (HYSTERESIS; without, the two alternated
-and the command chattered). No candidate may come nearer the person than the follower's
-command in any future where that is within GUARD, and none (the follower's command
-included) drives toward the person faster than the base can brake from within the room
-left to the band's inner edge plus the person's own stop (CLOSING_GUARD). The choice is made every PERIOD and
-held in between (a 10 Hz planner, as the bound's), so its cost is amortised. The rule
-acts once the robot has reached its place (the approach is the follower's) and not
-while an obstacle shapes the motion or the place is forced.
+The walk-off cone from standing (STANDING_FUTURES 2) and the walker's turn-about
+(TURN_ABOUT) are coded and off; docs/anticipation.md has the measured variants and why.
 """
 
 from __future__ import annotations

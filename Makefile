@@ -38,8 +38,10 @@ XDIST := -n auto --maxprocesses 8 --dist loadgroup
 test: lint $(BIN)/.compiled
 	$(BIN)/pytest $(XDIST)
 
-# everything but the tests that start processes or a DDS graph, and the long in-process ones
-test-fast: lint $(BIN)/.compiled
+# the edit loop (under half a minute on 2 cores): ruff, and every test but those that start
+# processes or a DDS graph and the long in-process ones; `make test` runs mypy and all of them
+test-fast: $(BIN)/.compiled
+	$(BIN)/ruff check accompany_ros test
 	$(BIN)/pytest $(XDIST) -m "not graph and not slow"
 
 demo: $(BIN)/.compiled

@@ -150,6 +150,7 @@ def test_every_rule_has_a_test_that_it_acts_and_its_switch_matters() -> None:
     assert set(WHERE) | set(ESTIMATOR_RULES) | OWN_TESTS == {r.name for r in RULES}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rule", sorted(WHERE))
 def test_rule_acts_where_it_should_and_its_switch_turns_it_off(rule: str) -> None:
     make, sensing = WHERE[rule]
@@ -165,6 +166,7 @@ def test_rule_acts_where_it_should_and_its_switch_turns_it_off(rule: str) -> Non
     assert np.max(np.abs(on.robot[:n, :2] - off.robot[:n, :2])) > 1e-6, f"switching {rule} off changed nothing"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rule", ESTIMATOR_RULES)
 def test_estimator_rule_switch_changes_the_robot_s_walk(rule: str) -> None:
     """A real walk through VICON with 3 cm of noise (the measured-noise rule acts only on

@@ -92,19 +92,37 @@ def test_unknown_bench_name_is_a_usage_error(capsys: pytest.CaptureFixture[str])
 
 
 def test_ablation_rows_spliced_between_the_markers(saved: Path, tmp_path: Path) -> None:
-    rows = [{"name": "closing_cap", "switch": "rules.closing_cap", "off": False, "stage": "shape"},
-            {"name": "path_chord", "switch": "estimator.direction_window", "off": 0.0, "stage": "estimator"},
-            {"name": "arc_cap", "switch": "rules.arc_cap", "off": False, "stage": "shape"}]
+    rows = [{"name": "closing_cap", "switch": "rules.closing_cap", "off": False, "default": True, "stage": "shape"},
+            {"name": "path_chord", "switch": "estimator.direction_window", "off": 0.0, "default": 0.8,
+             "stage": "estimator"},
+            {"name": "arc_cap", "switch": "rules.arc_cap", "off": False, "default": True, "stage": "shape"}]
     section = doc_figures.render_ablations(saved / "ablations", rows)
     assert "| none (shipped) |" in section and "| `closing_cap` | `rules.closing_cap=false` |" in section
-    assert "Measured rows: closing_cap." in section
-    assert "does not reach: path_chord." in section and "Not measured yet" in section and "arc_cap" in section
+    assert "Measured rows: closing_cap, path_chord." in section
+    # an estimator rule: the walks through VICON, the truth benches' cells as shipped
+    chord = next(line for line in section.splitlines() if line.startswith("| `path_chord` |"))
+    assert "`estimator.direction_window=0.0`" in chord and chord.count(doc_figures.AS_SHIPPED) == 4
+    assert chord.split(" | ")[-1].rstrip(" |") != "-"
+    assert "Not measured yet" in section and "arc_cap" in section
     assert "`accompany bench table4 --trials 50 --seed 1" in section
     doc = f"# Design\n\n{BEGIN_MARK}\nold rows\n{END_MARK}\n\n## After\n"
     out = doc_figures.splice(doc, section, "design.md")
     assert "old rows" not in out and out.endswith(f"{END_MARK}\n\n## After\n") and "| none (shipped) |" in out
     with pytest.raises(doc_figures.ReportError, match="no ablation markers"):
         doc_figures.splice("# Design\n", section, "design.md")
+
+
+def test_each_rule_is_switched_from_its_shipped_value_and_sensed_rules_skip_the_truth_benches() -> None:
+    anticipate = {"name": "anticipate", "switch": "rules.anticipate", "off": False, "default": False, "stage": "shape"}
+    chord = {"name": "path_chord", "switch": "estimator.direction_window", "off": 0.0, "default": 0.8,
+             "stage": "estimator"}
+    assert doc_figures.ablation_set(anticipate) == ("`anticipate` on", "rules.anticipate=true")
+    assert doc_figures.ablation_set(chord) == ("`path_chord`", "estimator.direction_window=0.0")
+    data = Path("peds")
+    assert list(doc_figures.ablation_commands(["x=1"], data, 1, truth=False)) == ["walks_vicon"]
+    full = doc_figures.ablation_commands(["x=1"], data, 1)
+    assert list(full) == ["table3", "table4", "walks_truth", "walks_vicon"]
+    assert all(argv[argv.index("--set") + 1] == "x=1" for argv in full.values())
 
 
 def test_missing_shipped_ablation_is_a_report_error(saved: Path) -> None:

@@ -108,6 +108,7 @@ def test_limiter_never_exceeds_limits() -> None:
     assert lim(math.nan, 1.0, dt) != (math.nan, 1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["admittance", "pid", "vsm"])
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_converges_from_grid_of_start_poses(method: str, side: str) -> None:

@@ -113,6 +113,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "accompany_ros.cli", *args], capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_run_json_and_bad_arguments(tmp_path: Path) -> None:
     out = _cli("run", str(config_dir() / "scenarios" / "straight_left.yaml"), "--json")
     assert out.returncode == 0, out.stderr

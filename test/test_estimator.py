@@ -242,6 +242,7 @@ def _sway_rate_rms(params: EstimatorParams, stride: float, speed: float) -> floa
     return float(np.sqrt(np.mean(np.square(rates))))
 
 
+@pytest.mark.slow
 def test_the_gaits_sway_is_notched_out_of_the_turn_rate_but_no_turn_is() -> None:
     """The sway of a gait repeats once a stride (``sway_stride``, 1.4 m): on a straight
     walk at 0.8 and 1.2 m/s the reported turn rate's RMS is under a fifth of the plain

@@ -36,6 +36,7 @@ def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]
     return rc, out, err
 
 
+@pytest.mark.slow
 def test_plots_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bags = tmp_path / "trials"
     bags.mkdir()
@@ -101,6 +102,7 @@ def test_repair_killed_recording(tmp_path: Path) -> None:
     assert res.storage == "mcap" and 20.0 < (res.metrics or {})["duration_s"] < 60.0
 
 
+@pytest.mark.slow
 def test_bench_small() -> None:
     r = bench_run(20.0)
     assert r.messages == 4000

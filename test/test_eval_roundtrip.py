@@ -89,6 +89,7 @@ def test_round_trip_estimated_heading(tmp_path: Path, figure8: Trajectory) -> No
     {"cmd_stamped": True},
     {"person_frame": "base_link"},
 ])
+@pytest.mark.slow
 def test_storage_and_topic_variants(tmp_path: Path, figure8: Trajectory, variant: dict[str, Any]) -> None:
     res = evaluate_bag(_bag(tmp_path, figure8, **variant), EvalOptions(person_heading="pose", start_at_rest=True))
     assert res.ok, res.problems

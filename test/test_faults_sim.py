@@ -121,6 +121,7 @@ def test_fault_sweep_small(capsys: pytest.CaptureFixture[str]) -> None:
     assert dataclasses.asdict(faults.Faults()) == {"dropout": 0.3, "latency": 0.1, "jitter": 0.0, "noise": 0.03}
 
 
+@pytest.mark.slow
 def test_sensing_noise_does_not_push_the_robot_outward() -> None:
     """The interaction force acts on the admittance filter's own pose, so a robot that
     wobbles about rho_d under pose noise gets no one-sided push. Evaluated at the measured

@@ -37,6 +37,7 @@ def _rho(tr: Any) -> Any:
     return np.hypot(*(tr.robot[:, :2] - tr.person[:, :2]).T)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_the_bound_keeps_the_band_through_a_stop_and_a_turn_about(side: str) -> None:
     start = (0.0, 2.0 if side == "left" else -2.0, 0.0)
@@ -53,6 +54,7 @@ def test_the_bound_keeps_the_band_through_a_stop_and_a_turn_about(side: str) -> 
     assert abs(float(np.median(err[settled, 0]))) < 0.1
 
 
+@pytest.mark.slow
 def test_every_command_is_within_the_limits() -> None:
     """The bound's commands as executed, and a plan as returned (before the limiter):
     speed in [v_min, v_max], |w| <= w_max, slews within a_max and dw_max."""
@@ -109,6 +111,7 @@ def test_the_mpc_method_replans_at_its_period_and_holds_the_plan_between() -> No
     assert changed and all(i % 10 == 0 for i in changed)
 
 
+@pytest.mark.slow
 def test_same_seed_same_run_other_seed_other_commands() -> None:
     sc = dataclasses.replace(_scripted([["walk", 2.0, 1.0], ["stand", 0.5], ["walk", 1.0, 1.0]], "left", (0.0, 1.0, 0.0)),
                              duration=4.0)

@@ -41,6 +41,7 @@ def _straight_change() -> dict[str, Any]:
     return side_change(_straight(), default_config(), 8.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("at", [8.0, 16.0, 24.0])
 def test_a_side_change_on_the_figure8_completes_in_time_and_keeps_its_distance(at: float) -> None:
     r = side_change(Scenario.load_named("figure8"), default_config(), at)

@@ -20,6 +20,7 @@ from accompany_ros.core.config import default_config
 from accompany_ros.harness.trials import ObstacleTrials
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", TABLE4_METHODS)
 def test_verdicts_equal_full_runs(method: str) -> None:
     cfg = dataclasses.replace(default_config(), method="admittance", avoidance=method)

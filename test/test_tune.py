@@ -48,6 +48,7 @@ def test_generic_help_and_written_gains_round_trip(tmp_path: Path) -> None:
         tuned_rows(cfg, tmp_path / "missing.yaml")
 
 
+@pytest.mark.slow
 def test_literal_rows_take_away_exactly_the_generic_help() -> None:
     from accompany_ros.bench.table4_rows import LITERAL_INFLUENCE, literal_rows
     from accompany_ros.bench.tables import table4

@@ -4,6 +4,7 @@ and ``accompany bench walks`` / ``table3``'s steady smoothness figure. All in-pr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -248,6 +249,7 @@ def test_bench_walks_missing_data_is_one_line_and_exit_2(tmp_path: Any) -> None:
     assert r.stderr.count("\n") == 1 and "nope.txt" in r.stderr
 
 
+@pytest.mark.slow
 @needs_data
 def test_bench_walks_json_shape_on_one_short_file(tmp_path: Any) -> None:
     # two hotel tracks in a file of their own keep this fast; the full bench is a benchmark
@@ -350,3 +352,28 @@ def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
         default_config(parse_sets(["rho_d=9"]))  # out of range
     with pytest.raises(ParameterError):
         default_config(parse_sets(["rules.anticipat=true"]))  # unknown
+
+
+def test_estimator_sets_reach_the_tracker_of_a_sensed_run_and_a_truth_bench_refuses_them() -> None:
+    import argparse
+
+    from accompany_ros.core.config import configured, estimator_sets
+    from accompany_ros.core.errors import UsageError
+    from accompany_ros.core.params import ParameterError
+    from accompany_ros.harness.runner import amfitrack_estimator, estimator_params
+
+    args = argparse.Namespace(set=["estimator.direction_window=0", "rho_d=1.0"])
+    assert estimator_sets(args) == {"direction_window": 0}
+    assert configured(args, estimator=True).rho_d == 1.0
+    with pytest.raises(UsageError, match="estimator.direction_window"):
+        configured(args)  # the true person: no estimator the name could reach
+    assert estimator_params("vicon", {}) is None  # the source's own tracker, as without --set
+    amfi = estimator_params("amfitrack", {"direction_window": 0.0})
+    assert amfi is not None and amfi.direction_window == 0.0
+    assert amfi.accel_sigma == amfitrack_estimator().accel_sigma != estimator_params("vicon", {"turn_tau": 0.3}).accel_sigma
+    with pytest.raises(ParameterError, match="estimator: direction_window"):
+        estimator_params("vicon", {"direction_window": -1.0})
+    sc = dataclasses.replace(tables.figure8_scenario(), duration=20.0)
+    on = run_sensing(sc, default_config(), "vicon")
+    off = run_sensing(sc, default_config(), "vicon", estimator={"direction_window": 0.0})
+    assert np.max(np.abs(on.robot[:, :2] - off.robot[:, :2])) > 1e-6  # the chord rule switched off changes the walk

@@ -501,25 +501,30 @@ def off_value(v: Any) -> str:
     return str(v).lower() if isinstance(v, bool) else str(v)
 
 
-def reachable(rule: dict[str, Any]) -> bool:
-    """Whether ``--set`` reaches the rule's switch (the benches take controller parameters only)."""
-    return not str(rule["switch"]).startswith("estimator.")
-
-
 def sensed(rule: dict[str, Any]) -> bool:
     """Rules that act only on a sensed person (the estimator, the pipeline): the truth benches
-    never run them, so their rows add the real walks through the VICON chain."""
+    never run them, so their rows are the real walks through the VICON chain alone."""
     return rule["stage"] in ("estimator", "pipeline")
 
 
-def ablation_commands(sets: Sequence[str], data: Path, workers: int, vicon: bool) -> dict[str, list[str]]:
+def ablation_set(rule: dict[str, Any]) -> tuple[str, str]:
+    """The row's label and ``--set``: the rule off, or on where it ships off."""
+    if rule["default"] == rule["off"] and isinstance(rule["off"], bool):
+        return f"`{rule['name']}` on", f"{rule['switch']}={off_value(not rule['off'])}"
+    return f"`{rule['name']}`", f"{rule['switch']}={off_value(rule['off'])}"
+
+
+def ablation_commands(sets: Sequence[str], data: Path, workers: int, truth: bool = True,
+                      vicon: bool = True) -> dict[str, list[str]]:
     extra = [a for s in sets for a in ("--set", s)]
     w = ["--workers", str(workers)]
     files = [_rel(data / f) for f in WALK_FILES]
-    cmds = {"table3": ["table3", *extra, *w, "--json"],
-            "table4": ["table4", "--trials", "50", "--seed", "1", *extra, *w, "--json"],
-            "walks_truth": ["walks", "--sensing", "truth", "--methods", "admittance", "--files", *files, *extra, *w,
-                            "--json"]}
+    cmds: dict[str, list[str]] = {}
+    if truth:
+        cmds = {"table3": ["table3", *extra, *w, "--json"],
+                "table4": ["table4", "--trials", "50", "--seed", "1", *extra, *w, "--json"],
+                "walks_truth": ["walks", "--sensing", "truth", "--methods", "admittance", "--files", *files, *extra,
+                                *w, "--json"]}
     if vicon:
         cmds["walks_vicon"] = ["walks", "--sensing", "vicon", "--methods", "admittance", "--files", *files, *extra,
                                *w, "--json"]
@@ -537,7 +542,8 @@ def _trim(key: str, res: dict[str, Any]) -> dict[str, Any]:
 
 
 def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> list[Path]:
-    """The shipped configuration (``shipped``) and each named rule off."""
+    """The shipped configuration (``shipped``) and each named rule off (on, where it ships
+    off); a rule of the estimator or the pipeline gets only the walks through VICON."""
     if _data_missing(data):
         raise ReportError(f"--ablations needs {_data_missing(data)}")
     by_name = {r["name"]: r for r in rules()}
@@ -545,17 +551,12 @@ def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> 
     for name in names:
         rule = by_name.get(name)
         base: dict[str, Any] = {"rule": name, "date": _now(), **commit()}
+        sets: list[str] = []
         if rule is not None:
-            base.update(switch=rule["switch"], off=rule["off"], stage=rule["stage"])
-            if not reachable(rule):
-                base.update(machine=machine(None), skipped=f"its switch {rule['switch']} is an estimator parameter, "
-                            "which --set does not reach")
-                save(out / ABLATIONS / f"{name}.json", base)
-                _log(f"ablation {name}: skipped, {base['skipped']}")
-                continue
-        sets = [] if rule is None else [f"{rule['switch']}={off_value(rule['off'])}"]
-        vicon = rule is None or sensed(rule)
-        cmds = ablation_commands(sets, data, workers, vicon)
+            label, one = ablation_set(rule)
+            sets = [one]
+            base.update(switch=rule["switch"], off=rule["off"], stage=rule["stage"], label=label)
+        cmds = ablation_commands(sets, data, workers, truth=rule is None or not sensed(rule))
         mark = step_mark()
         results, walls = {}, {}
         for key, argv in cmds.items():
@@ -571,7 +572,13 @@ def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> 
     return saved
 
 
+#: the cells of a row whose rule the truth benches never run
+AS_SHIPPED = "as shipped (no estimator)"
+
+
 def _t3(rec: dict[str, Any], traj: str) -> str:
+    if "table3" not in rec:
+        return AS_SHIPPED
     r = next(x for x in rec["table3"]["runs"] if x["trajectory"] == traj and x["method"] == "admittance")
     e = r["e_rms"]
     return f"{r['t_uc']:.1f} s; {e['rho']:.3f} / {e['alpha']:.3f} / {e['beta']:.3f}; {r['min_person_distance']:.2f} m"
@@ -579,7 +586,7 @@ def _t3(rec: dict[str, Any], traj: str) -> str:
 
 def _walk_cell(rec: dict[str, Any], key: str) -> str:
     if key not in rec:
-        return "-"
+        return AS_SHIPPED if key == "walks_truth" else "-"
     s = rec[key]["methods"]["admittance"]
     return f"{s['t_uc_zero_frac']:.1%}, {s['t_uc_sum']:.1f} s, {s['min_person_distance']:.2f} m"
 
@@ -593,12 +600,13 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
             "walks truth: T_uc 0, summed T_uc, closest", "walks vicon: T_uc 0, summed T_uc, closest"]
 
     def row(label: str, sets: str, rec: dict[str, Any]) -> list[str]:
-        t4 = " / ".join(f"{m['p_fail']:.0%}" for m in rec["table4"]["methods"].values())
+        t4 = (" / ".join(f"{m['p_fail']:.0%}" for m in rec["table4"]["methods"].values()) if "table4" in rec
+              else AS_SHIPPED)
         return [label, sets, _t3(rec, "straight"), _t3(rec, "figure8"), t4, _walk_cell(rec, "walks_truth"),
                 _walk_cell(rec, "walks_vicon")]
 
     rows = [row("none (shipped)", "-", shipped)]
-    measured, unmeasured, unreachable = [], [], []
+    measured, unmeasured = [], []
     recs = [shipped]
     for r in rule_rows:
         path = folder / f"{r['name']}.json"
@@ -606,26 +614,22 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
             unmeasured.append(r["name"])
             continue
         rec = load_ablation(path)
-        if "skipped" in rec:
-            unreachable.append(r["name"])
-            continue
         measured.append(r["name"])
         recs.append(rec)
-        rows.append(row(f"`{r['name']}`", f"`{r['switch']}={off_value(r['off'])}`", rec))
+        label, one = ablation_set(r)
+        rows.append(row(label, f"`{one}`", rec))
     cmds = shipped["commands"]
     m = shipped["machine"]
-    lines = ["Each row switches one rule off with `--set <switch>=<off value>` on top of the shipped "
-             "configuration and runs (admittance following; Table 4 with each avoidance method):", "",
+    lines = ["Each row switches one rule off with `--set <switch>=<off value>` (a rule that ships off: on) on "
+             "top of the shipped configuration and runs (admittance following; Table 4 with each avoidance "
+             "method):", "",
              *(f"* `{c}`" for c in cmds.values()), "",
              "Table 3 with the acceleration limiter on (E_RMS in m / rad / rad); Table 4 P_fail on 50 placements "
              "of seed 1; the walks are admittance's share of runs with T_uc 0, its summed T_uc and its closest "
              "approach. Truth sensing runs neither the estimator nor the pipeline, so the rules of those two "
-             "stages get the walks through the VICON chain as well.", "",
+             f"stages get only the walks through the VICON chain; their other cells read \"{AS_SHIPPED}\".", "",
              *_table(head, rows), "",
              f"Measured rows: {', '.join(measured) or 'none'}."]
-    if unreachable:
-        lines.append(f"No row, the switch being an estimator parameter that `--set` does not reach: "
-                     f"{', '.join(unreachable)}.")
     if unmeasured:
         lines.append(f"Not measured yet (`accompany bench report --ablations --only NAMES`): {', '.join(unmeasured)}.")
     commits = ", ".join(dict.fromkeys(f"{x['commit']}{_dirty(x)}" for x in recs))
@@ -645,8 +649,8 @@ def load_ablation(path: Path) -> dict[str, Any]:
         rec = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ReportError(f"{path}: not a saved ablation ({err})") from err
-    if not isinstance(rec, dict) or ("table3" not in rec and "skipped" not in rec):
-        raise ReportError(f"{path}: not a saved ablation (no table3)")
+    if not isinstance(rec, dict) or not any(k in rec for k in ("table3", "walks_vicon")):
+        raise ReportError(f"{path}: not a saved ablation (no table3, no walks_vicon)")
     return rec
 
 

@@ -34,15 +34,34 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
-    """``--set NAME=VALUE`` (repeatable): a controller parameter on top of config/controller.yaml."""
+    """``--set NAME=VALUE`` (repeatable): a controller or estimator parameter on top of
+    config/controller.yaml."""
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=true "
                              "(repeatable)")
 
 
-def configured(args: argparse.Namespace) -> ControllerConfig:
-    """The shipped defaults with the command's ``--set`` overrides."""
-    return default_config(parse_sets(getattr(args, "set", None)))
+#: ``--set`` names under this prefix are the person estimator's (EstimatorParams, which the
+#: runtime layer owns), not the control law's
+ESTIMATOR = "estimator."
+
+
+def configured(args: argparse.Namespace, *, estimator: bool = False) -> ControllerConfig:
+    """The shipped defaults with the command's ``--set`` overrides. A bench that runs the
+    person estimator (``estimator``) takes ``estimator.*`` names too (:func:`estimator_sets`);
+    one that sees the true person refuses them rather than ignore them."""
+    sets = parse_sets(getattr(args, "set", None))
+    if not estimator and (names := [k for k in sets if k.startswith(ESTIMATOR)]):
+        raise UsageError(f"--set {names[0]}: this bench runs no person estimator (it gives the controller the "
+                         "true person); use a sensed run, e.g. --sensing vicon")
+    return default_config({k: v for k, v in sets.items() if not k.startswith(ESTIMATOR)})
+
+
+def estimator_sets(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set estimator.NAME=VALUE`` overrides, ``estimator.`` stripped (checked where
+    the estimator is built: ``harness.runner.estimator_params``)."""
+    return {k[len(ESTIMATOR):]: v for k, v in parse_sets(getattr(args, "set", None)).items()
+            if k.startswith(ESTIMATOR)}
 
 
 def _number_or_text(raw: str) -> Any:

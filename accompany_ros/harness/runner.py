@@ -14,7 +14,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +24,7 @@ from accompany_ros.core.accompany import alpha_desired
 from accompany_ros.core.behaviour import MODE_INDEX
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
 from accompany_ros.core.frames import FrameParams
-from accompany_ros.core.params import BaseParams, ControllerConfig, config_dir, load_params_file
+from accompany_ros.core.params import BaseParams, ControllerConfig, ParameterError, build, config_dir, load_params_file
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.runtime.estimator import EstimatorParams
@@ -193,6 +194,21 @@ def amfitrack_estimator() -> EstimatorParams:
     return load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml", "controller", "estimator.")
 
 
+def estimator_params(source: str, overrides: Mapping[str, Any] | None = None) -> EstimatorParams | None:
+    """The person tracker for ``source`` with ``overrides`` (names without ``estimator.``,
+    as ``--set`` gives them; a bad one is a ParameterError). None without overrides:
+    :func:`run_sensed` then picks the source's own tracker."""
+    if not overrides:
+        return None
+    try:
+        if source == "amfitrack":
+            return load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml", "controller", "estimator.",
+                                    overrides=overrides)
+        return build(EstimatorParams, overrides)
+    except ParameterError as err:
+        raise ParameterError(f"estimator: {err}") from err
+
+
 def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
                estimator: EstimatorParams | None = None, safety: SafetyParams | None = None,
                supervisor: SupervisorParams | None = None, world_params: WorldParams | None = None,
@@ -255,14 +271,15 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
 
 
 def run_sensing(sc: Scenario, cfg: ControllerConfig, sensing: str, seed: int | None = None,
-                sensor: SensorParams | None = None) -> Trajectory:
+                sensor: SensorParams | None = None, estimator: Mapping[str, Any] | None = None) -> Trajectory:
     """One scenario as the robot would see it: ``sensing`` is a pose source of
     :data:`SENSING` (:func:`run_sensed`, the node's pipeline) or ``truth`` (:func:`run`, the
     true person state straight into the controller, as in the paper's tables). ``sensor``
-    overrides the source's parameters (noise, faults); its ``source`` field is replaced."""
+    overrides the source's parameters (noise, faults); its ``source`` field is replaced.
+    ``estimator`` overrides the tracker's parameters (:func:`estimator_params`)."""
     if sensing == "truth":
         return run(sc, cfg)
     if sensing not in SOURCES:
         raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
     sensor = dataclasses.replace(sensor or SensorParams(), source=sensing)
-    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed)
+    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed, estimator_params(sensing, estimator))

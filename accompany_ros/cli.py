@@ -87,14 +87,16 @@ def _latency(args: argparse.Namespace) -> int:
 
 
 def rule_rows() -> list[dict[str, Any]]:
-    """Every rule of core/behaviour.py with its switch's shipped default (the controller's
-    and the estimator's parameters)."""
+    """Every rule of core/behaviour.py with its switch's shipped default (the controller's,
+    the estimator's and the safety limiter's parameters)."""
     from accompany_ros.core import behaviour
     from accompany_ros.core.params import ControllerConfig, specs
     from accompany_ros.runtime.estimator import EstimatorParams
+    from accompany_ros.runtime.safety import SafetyParams
 
     defaults = {s.name: s.default for s in specs(ControllerConfig)}
     defaults.update({s.name: s.default for s in specs(EstimatorParams, "estimator.")})
+    defaults.update({s.name: s.default for s in specs(SafetyParams, "safety.")})
     return behaviour.describe(defaults)
 
 

@@ -158,6 +158,7 @@ controller:
       emergency_decel: 1.0  # m/s^2, the stop path brakes at least this hard, whatever limits.a_max
       emergency_dw: 3.0  # rad/s^2, the stop path stops turning at least this hard, whatever limits.dw_max
       reverse_max: 1.0  # m/s, fastest reverse the limiter lets through (giving way, stepping back), clearance behind permitting; 0 = never
+      way_out_horizon: 1.0  # s, rule way_out: the person does not cap a command that keeps more distance than the capped one over this look-ahead (0 = off)
     scan:  # LaserScan -> obstacles (accompany_ros/runtime/perception.py), with scan_topic set
       max_beams: 1440  # scans with more beams are decimated to this many (nearest return per block)
       cluster_gap: 0.15  # m, neighbouring returns farther apart start a new cluster

@@ -142,8 +142,9 @@ def test_one_set_of_standing_and_walking_thresholds() -> None:
                     f"{path.name}: {names} = {node.value.value}"
 
 
-#: the rules with a test of their own: track_restart here, side_change_behind in test_side_change.py
-OWN_TESTS = {"track_restart", "side_change_behind"}
+#: the rules with a test of their own: track_restart here, side_change_behind in test_side_change.py,
+#: way_out (the safety limiter's) in test_give_way_companion.py
+OWN_TESTS = {"track_restart", "side_change_behind", "way_out"}
 
 
 def test_every_rule_has_a_test_that_it_acts_and_its_switch_matters() -> None:

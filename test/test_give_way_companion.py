@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from accompany_ros.bench import tables
 from accompany_ros.core.config import default_config
@@ -17,7 +18,7 @@ from accompany_ros.core.metrics import INTIMATE
 from accompany_ros.core.params import ControllerConfig, GiveWayCompanionParams, LimitParams
 from accompany_ros.core.types import PersonState, Pose
 from accompany_ros.harness.runner import run
-from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
+from accompany_ros.runtime.safety import NO_OBSTACLES, SafetyLimiter, SafetyParams
 
 NONE = np.zeros((0, 3))
 DT = 0.01
@@ -98,16 +99,39 @@ def test_table3_start_in_the_persons_path_stays_out_of_the_intimate_zone() -> No
 
 
 def test_the_limiter_lets_a_way_out_pass_but_still_stops_for_obstacles() -> None:
+    """Rule way_out, the limiter's own: a person 1 m ahead walks at the robot at 1.2 m/s.
+    Driving at them is capped; driving off their line at 45 degrees keeps more distance
+    than the capped command (which stands in their way), and no less should they stop at
+    STOP_DECEL, so the person does not cap it; a post still does, and with the switch off
+    the person caps it too. A way out that is worse should the person stop is capped."""
     cfg = ControllerConfig()
-    person = PersonState(1.0, 0.0, math.pi, -1.2, 0.0, 0.0)  # 1 m ahead, walking at the robot
-    robot = Pose(0.0, 0.0, 0.0)
-    limiter = SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius)
-    limiter.reset(1.0, 0.0)
-    limiter(1.0, 0.0, DT, robot, person)
-    assert limiter.status.limiting == "person" and limiter.status.v_cap < 0.5
-    v, _ = limiter(1.0, 0.0, DT, robot, person, giving_way_companion=True)
-    assert limiter.limiter.prev is not None and v == limiter.limiter.prev[0]
-    assert limiter.status.v_cap == math.inf
-    post = np.array([[0.5, 0.0, 0.1]])
-    limiter(1.0, 0.0, DT, robot, person, post, giving_way_companion=True)
-    assert limiter.status.limiting == "obstacle" and limiter.status.v_cap < 0.5
+    person = PersonState(1.0, 0.0, math.pi, -1.2, 0.0, 0.0)
+
+    def limited(th: float, params: SafetyParams | None = None,
+                obstacles: NDArray[np.float64] = NO_OBSTACLES) -> SafetyLimiter:
+        limiter = SafetyLimiter(params or SafetyParams(), cfg.limits, cfg.robot_radius)
+        limiter.reset(0.5, 0.0)
+        limiter(1.0, 0.0, DT, Pose(0.0, 0.0, th), person, obstacles)
+        return limiter
+
+    at = limited(0.0)
+    assert at.status.limiting == "person" and at.status.v_cap < 0.5 and not at.status.way_out
+    off_line = limited(math.pi / 4)
+    assert off_line.status.way_out and off_line.status.v_cap == math.inf
+    assert off_line.limiter.prev is not None and off_line.limiter.prev[0] > 0.5  # accelerating away
+    switched_off = limited(math.pi / 4, SafetyParams(way_out_horizon=0.0))
+    assert switched_off.status.limiting == "person" and not switched_off.status.way_out
+    post = limited(math.pi / 4, obstacles=np.array([[0.4, 0.4, 0.1]]))
+    assert post.status.limiting == "obstacle" and post.status.v_cap < 0.5
+    # a slower walker 0.8 m ahead: driving off at -40 degrees keeps more distance should
+    # they walk on (0.33 against 0.14 m) but less should they stop (0.37 against 0.39 m)
+    slower = PersonState(0.8, 0.0, math.pi, -0.6, 0.0, 0.0)
+    refused = SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius)
+    refused.reset(0.5, 0.0)
+    refused(1.0, 0.0, DT, Pose(0.0, 0.0, math.radians(-40.0)), slower)
+    assert refused.status.limiting == "person" and not refused.status.way_out
+    # a stale person on the stop path: the cap is never lifted there
+    stopping = SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius)
+    stopping.reset(0.5, 0.0)
+    stopping(0.5, 0.0, DT, Pose(0.0, 0.0, math.pi / 4), person, braking=True)
+    assert not stopping.status.way_out

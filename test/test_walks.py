@@ -354,19 +354,26 @@ def test_walks_set_overrides_the_shipped_parameters_and_checks_them() -> None:
         default_config(parse_sets(["rules.anticipat=true"]))  # unknown
 
 
-def test_estimator_sets_reach_the_tracker_of_a_sensed_run_and_a_truth_bench_refuses_them() -> None:
+def test_estimator_and_safety_sets_reach_a_sensed_run_and_a_bench_without_them_refuses_them() -> None:
     import argparse
 
-    from accompany_ros.core.config import configured, estimator_sets
+    from accompany_ros.core.config import configured, group_sets
     from accompany_ros.core.errors import UsageError
     from accompany_ros.core.params import ParameterError
-    from accompany_ros.harness.runner import amfitrack_estimator, estimator_params
+    from accompany_ros.harness.runner import amfitrack_estimator, estimator_params, safety_params
 
-    args = argparse.Namespace(set=["estimator.direction_window=0", "rho_d=1.0"])
-    assert estimator_sets(args) == {"direction_window": 0}
-    assert configured(args, estimator=True).rho_d == 1.0
+    args = argparse.Namespace(set=["estimator.direction_window=0", "rho_d=1.0", "safety.way_out_horizon=0"])
+    assert group_sets(args, "estimator") == {"direction_window": 0}
+    assert group_sets(args, "safety") == {"way_out_horizon": 0}
+    assert configured(args, runs=("estimator", "safety")).rho_d == 1.0
     with pytest.raises(UsageError, match="estimator.direction_window"):
-        configured(args)  # the true person: no estimator the name could reach
+        configured(args, runs=("safety",))  # the true person: no estimator the name could reach
+    with pytest.raises(UsageError, match="safety.way_out_horizon: this bench runs no safety limiter"):
+        configured(args, runs=("estimator",))
+    limiter = safety_params({"way_out_horizon": 0.0})
+    assert limiter is not None and limiter.way_out_horizon == 0.0 and safety_params({}) is None
+    with pytest.raises(ParameterError, match="safety: person_min"):
+        safety_params({"person_min": -1.0})
     assert estimator_params("vicon", {}) is None  # the source's own tracker, as without --set
     amfi = estimator_params("amfitrack", {"direction_window": 0.0})
     assert amfi is not None and amfi.direction_window == 0.0

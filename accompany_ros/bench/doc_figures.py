@@ -502,9 +502,9 @@ def off_value(v: Any) -> str:
 
 
 def sensed(rule: dict[str, Any]) -> bool:
-    """Rules that act only on a sensed person (the estimator, the pipeline): the truth benches
-    never run them, so their rows are the real walks through the VICON chain alone."""
-    return rule["stage"] in ("estimator", "pipeline")
+    """Rules of the robot's own chain (the estimator, the pipeline, the safety limiter): the
+    truth benches never run them, so their rows are the real walks through VICON alone."""
+    return rule["stage"] in ("estimator", "pipeline", "limiter")
 
 
 def ablation_set(rule: dict[str, Any]) -> tuple[str, str]:
@@ -543,7 +543,7 @@ def _trim(key: str, res: dict[str, Any]) -> dict[str, Any]:
 
 def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> list[Path]:
     """The shipped configuration (``shipped``) and each named rule off (on, where it ships
-    off); a rule of the estimator or the pipeline gets only the walks through VICON."""
+    off); a rule of the robot's own chain (:func:`sensed`) gets only the walks through VICON."""
     if _data_missing(data):
         raise ReportError(f"--ablations needs {_data_missing(data)}")
     by_name = {r["name"]: r for r in rules()}
@@ -573,7 +573,7 @@ def run_ablations(names: Sequence[str], out: Path, data: Path, workers: int) -> 
 
 
 #: the cells of a row whose rule the truth benches never run
-AS_SHIPPED = "as shipped (no estimator)"
+AS_SHIPPED = "as shipped (not run)"
 
 
 def _t3(rec: dict[str, Any], traj: str) -> str:
@@ -626,8 +626,9 @@ def render_ablations(folder: Path, rule_rows: Sequence[dict[str, Any]]) -> str:
              *(f"* `{c}`" for c in cmds.values()), "",
              "Table 3 with the acceleration limiter on (E_RMS in m / rad / rad); Table 4 P_fail on 50 placements "
              "of seed 1; the walks are admittance's share of runs with T_uc 0, its summed T_uc and its closest "
-             "approach. Truth sensing runs neither the estimator nor the pipeline, so the rules of those two "
-             f"stages get only the walks through the VICON chain; their other cells read \"{AS_SHIPPED}\".", "",
+             "approach. Truth sensing runs neither the estimator, the pipeline nor the safety limiter, so the "
+             f"rules of those stages get only the walks through the VICON chain; their other cells read "
+             f"\"{AS_SHIPPED}\".", "",
              *_table(head, rows), "",
              f"Measured rows: {', '.join(measured) or 'none'}."]
     if unmeasured:

@@ -37,13 +37,14 @@ import numpy as np
 
 from accompany_ros.bench import tables
 from accompany_ros.bench.pool import pool_map
-from accompany_ros.core.config import add_set_argument, configured, estimator_sets
+from accompany_ros.core.config import add_set_argument, configured, group_sets
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, compute, sample_dt, trial_verdict
 from accompany_ros.core.params import ControllerConfig
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.harness.runner import estimator_params, run_sensed
+from accompany_ros.harness.runner import estimator_params, run_sensed, safety_params
 from accompany_ros.runtime.estimator import EstimatorParams
+from accompany_ros.runtime.safety import SafetyParams
 from accompany_ros.sim.world import SOURCES, SensorParams
 
 #: P_fail may differ from the clean run by at most this much (fraction)
@@ -136,28 +137,34 @@ class SweepResult:
                 "faulty": self.faulty.to_dict(), "pass": self.passed, "elapsed_s": self.elapsed_s}
 
 
-def _follow_job(job: tuple[str, ControllerConfig, SensorParams, int, EstimatorParams | None]) -> FollowRun:
-    name, cfg, sensor, seed, est = job
+#: what each run takes beyond the scenario: the tracker and the safety limiter (None: shipped)
+Parts = tuple[EstimatorParams | None, SafetyParams | None]
+
+
+def _follow_job(job: tuple[str, ControllerConfig, SensorParams, int, Parts]) -> FollowRun:
+    name, cfg, sensor, seed, (est, saf) = job
     sc = tables.figure8_scenario() if name == "figure8" else tables.straight_scenario("left", (0.0, 2.0, 0.0))
-    log = run_sensed(sc, cfg, sensor, seed, est)
+    log = run_sensed(sc, cfg, sensor, seed, est, saf)
     conv, t_conv, t_uc = t_uc_after_convergence(log)
     # the walk alone, without the person's final stop (see the module notes)
     t_uc_walk = t_uc_after_convergence(log, sc.person_model().duration)[2]
     return FollowRun(name, seed, conv, round(t_conv, 2), t_uc, t_uc_walk)
 
 
-def _trial_job(job: tuple[ControllerConfig, tuple[float, float], SensorParams, int, EstimatorParams | None]) -> bool:
-    cfg, xy, sensor, seed, est = job
+def _trial_job(job: tuple[ControllerConfig, tuple[float, float], SensorParams, int, Parts]) -> bool:
+    cfg, xy, sensor, seed, (est, saf) = job
     sc = tables.trial_scenario(cfg, xy)
-    log = run_sensed(sc, cfg, sensor, seed, est)
+    log = run_sensed(sc, cfg, sensor, seed, est, saf)
     return trial_verdict(log.t, log.robot, log.person, log.side, log.rho_d, sc.obstacles, log.robot_radius).failed
 
 
 def sweep(cfg: ControllerConfig, faults: Faults, source: str, trials: int, seed: int, seeds: int,
-          workers: int, estimator: dict[str, Any] | None = None) -> SweepResult:
-    """The clean and the faulty arm; ``estimator`` overrides the person tracker's parameters."""
+          workers: int, estimator: dict[str, Any] | None = None, safety: dict[str, Any] | None = None
+          ) -> SweepResult:
+    """The clean and the faulty arm; ``estimator`` and ``safety`` override the person
+    tracker's and the safety limiter's parameters."""
     cfg = dataclasses.replace(cfg, method="admittance")
-    est = estimator_params(source, estimator)
+    est = (estimator_params(source, estimator), safety_params(safety))
     placements = tables.random_placements(cfg, trials, seed)
     arms = {}
     for label, on in (("clean", False), ("faulty", True)):
@@ -208,8 +215,8 @@ def run_faults(args: argparse.Namespace) -> int:
     faults = Faults(args.dropout, args.latency, args.jitter, args.noise)
     workers = args.workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
-    res = sweep(configured(args, estimator=True), faults, args.source, args.trials, args.seed, args.seeds, workers,
-                estimator_sets(args))
+    res = sweep(configured(args, runs=("estimator", "safety")), faults, args.source, args.trials, args.seed, args.seeds,
+                workers, group_sets(args, "estimator"), group_sets(args, "safety"))
     res = dataclasses.replace(res, elapsed_s=round(time.perf_counter() - t0, 1))
     print(json.dumps(res.to_dict()) if args.json else format_sweep(res) + f"\n({res.elapsed_s} s on {workers} workers)")
     return 0 if all(res.passed.values()) else 1

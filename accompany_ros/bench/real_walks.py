@@ -26,13 +26,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.bench.pool import pool_map
-from accompany_ros.core.config import add_set_argument, configured, estimator_sets
+from accompany_ros.core.config import add_set_argument, configured, group_sets
 from accompany_ros.core.errors import AccompanyError
 from accompany_ros.core.metrics import COMFORT_BAND, INTIMATE, errors, sample_dt
 from accompany_ros.core.params import FOLLOW_METHODS, ControllerConfig, config_dir
 from accompany_ros.core.trajectory import Trajectory
 from accompany_ros.harness.bound import run_bound
-from accompany_ros.harness.runner import SENSING, estimator_params, run_sensing
+from accompany_ros.harness.runner import SENSING, estimator_params, run_sensing, safety_params
 from accompany_ros.sim.person import STANDING, WALKING, read_tracks
 from accompany_ros.sim.scenario import MAX_DURATION, Scenario
 
@@ -146,11 +146,11 @@ def time_in_band(tr: Trajectory) -> float:
     return float(np.sum(dt[inside]) / np.sum(dt))
 
 
-def _job(job: tuple[str, int, str, str, ControllerConfig, str, dict[str, Any]]) -> dict[str, Any]:
-    path, tid, side, method, cfg, sensing, est = job
+def _job(job: tuple[str, int, str, str, ControllerConfig, str, dict[str, Any], dict[str, Any]]) -> dict[str, Any]:
+    path, tid, side, method, cfg, sensing, est, saf = job
     sc = track_scenario(Path(path), tid, side)
     tr = run_bound(sc, cfg) if method == BOUND else run_sensing(sc, dataclasses.replace(cfg, method=method), sensing,
-                                                                  estimator=est)
+                                                                  estimator=est, safety=saf)
     m = tr.metrics()
     t_far, farthest = too_far(tr)
     return {"file": Path(path).name, "track": tid, "side": side, "method": method, "duration_s": m.duration_s,
@@ -182,19 +182,21 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 def walks(files: list[Path], cfg: ControllerConfig, sensing: str, workers: int,
           methods: tuple[str, ...] = WALKS_METHODS, bound: bool = False,
-          estimator: dict[str, Any] | None = None) -> dict[str, Any]:
+          estimator: dict[str, Any] | None = None, safety: dict[str, Any] | None = None) -> dict[str, Any]:
     """The bench's result (see the module docstring); ``bound`` adds the clairvoyant planner;
-    ``estimator`` overrides the person tracker's parameters (``harness.runner.estimator_params``)."""
-    est = estimator or {}
+    ``estimator`` and ``safety`` override the person tracker's and the safety limiter's
+    parameters (``harness.runner.estimator_params``, ``safety_params``)."""
+    est, saf = estimator or {}, safety or {}
     estimator_params(sensing, est)  # a bad override fails here, not in a worker
+    safety_params(saf)
     tracks = [(p, tid) for p in files for tid in select_tracks(p)]
     if not tracks:
         raise WalksError(f"no track in {', '.join(map(str, files))} has {MIN_DURATION:.0f} s and "
                          f"{MIN_WALKED:.0f} m of walking")
-    jobs = [(str(p), tid, side, m, cfg, sensing, est) for p, tid in tracks for side in ("left", "right")
+    jobs = [(str(p), tid, side, m, cfg, sensing, est, saf) for p, tid in tracks for side in ("left", "right")
             for m in methods]
     # the bound once per track and side, in the same pool (its runs are the longest: first)
-    extra = [(str(p), tid, side, BOUND, cfg, sensing, est) for p, tid in tracks for side in ("left", "right")
+    extra = [(str(p), tid, side, BOUND, cfg, sensing, est, saf) for p, tid in tracks for side in ("left", "right")
              ] if bound else []
     done = pool_map(_job, extra + jobs, workers)
     bound_runs, runs = done[: len(extra)], done[len(extra):]
@@ -269,8 +271,9 @@ def run_walks(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else WALKS_METHODS
     if any(m not in WALKS_METHODS for m in methods):
         raise WalksError(f"--methods: each of {', '.join(WALKS_METHODS)}")
-    res = walks(files, configured(args, estimator=args.sensing != "truth"), args.sensing, workers, methods, args.bound,
-                estimator_sets(args))
+    runs = ("estimator", "safety") if args.sensing != "truth" else ()  # truth: neither runs
+    res = walks(files, configured(args, runs=runs), args.sensing, workers, methods, args.bound,
+                group_sets(args, "estimator"), group_sets(args, "safety"))
     if args.set:
         res["set"] = args.set
     res["elapsed_s"] = round(time.perf_counter() - t0, 1)

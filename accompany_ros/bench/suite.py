@@ -35,13 +35,13 @@ import numpy as np
 
 from accompany_ros.bench.pool import pool_map
 from accompany_ros.core.accompany import zeta_arrays
-from accompany_ros.core.config import add_set_argument, configured
+from accompany_ros.core.config import add_set_argument, configured, group_sets
 from accompany_ros.core.errors import UsageError
 from accompany_ros.core.files import load_yaml
 from accompany_ros.core.metrics import INTIMATE, RETURN_TOL
 from accompany_ros.core.params import ControllerConfig, config_dir
 from accompany_ros.core.trajectory import Trajectory
-from accompany_ros.harness.runner import run
+from accompany_ros.harness.runner import run, safety_params
 from accompany_ros.runtime.safety import SafetyLimiter, SafetyParams
 from accompany_ros.sim.scenario import Scenario, ScenarioError
 
@@ -109,16 +109,18 @@ def verdict(tr: Trajectory) -> dict[str, Any]:
             "min_obstacle_clearance": m.min_obstacle_clearance}
 
 
-def _job(job: tuple[Scenario, ControllerConfig]) -> dict[str, Any]:
-    sc, cfg = job
-    tr = run(sc, cfg, safety=SafetyLimiter(SafetyParams(), cfg.limits, cfg.robot_radius))
+def _job(job: tuple[Scenario, ControllerConfig, SafetyParams]) -> dict[str, Any]:
+    sc, cfg, safety = job
+    tr = run(sc, cfg, safety=SafetyLimiter(safety, cfg.limits, cfg.robot_radius))
     return verdict(tr)
 
 
 def suite(cfg: ControllerConfig, seed: int, data: Path | None, workers: int,
           scenarios: tuple[str, ...] = SCENARIOS, pairs: tuple[tuple[str, str], ...] = PAIRS,
-          sensing: tuple[str, ...] = SENSING) -> dict[str, Any]:
-    jobs: list[tuple[dict[str, Any], tuple[Scenario, ControllerConfig]]] = []
+          sensing: tuple[str, ...] = SENSING, safety: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every scenario x pair x sensing mode; ``safety`` overrides the safety limiter's parameters."""
+    limiter = safety_params(safety) or SafetyParams()
+    jobs: list[tuple[dict[str, Any], tuple[Scenario, ControllerConfig, SafetyParams]]] = []
     skipped: list[str] = []
     for name in scenarios:
         for sense in sensing:
@@ -129,7 +131,8 @@ def suite(cfg: ControllerConfig, seed: int, data: Path | None, workers: int,
                 continue
             for method, avoidance in pairs:
                 c = dataclasses.replace(cfg, method=method, avoidance=avoidance)
-                jobs.append(({"scenario": name, "method": method, "avoidance": avoidance, "sensing": sense}, (sc, c)))
+                jobs.append(({"scenario": name, "method": method, "avoidance": avoidance, "sensing": sense},
+                             (sc, c, limiter)))
     results = pool_map(_job, [j[1] for j in jobs], workers)
     runs = [{**head, **res} for (head, _), res in zip(jobs, results, strict=True)]
     rate: dict[str, float] = {}
@@ -169,7 +172,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown suite scenario {unknown[0]!r} ({', '.join(SCENARIOS)})")
     t0 = time.perf_counter()
     workers = int(args.workers) if args.workers else (os.cpu_count() or 1)
-    res = suite(configured(args), args.seed, data, workers, names)
+    res = suite(configured(args, runs=("safety",)), args.seed, data, workers, names, safety=group_sets(args, "safety"))
     res["elapsed_s"] = time.perf_counter() - t0
     print(json.dumps(res) if args.json else _fmt(res) + f"\n({res['elapsed_s']:.1f} s on {os.cpu_count()} cores)")
     return 0

@@ -32,17 +32,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.metrics import COMFORT_BAND
-from accompany_ros.core.motion import STANDING
+from accompany_ros.core.motion import SPEED_UP, STANDING, STOP_DECEL, TOP_SPEED, WALK_OFF_ACCEL
 from accompany_ros.core.native import mypyc_attr
 from accompany_ros.core.params import LimitParams
 from accompany_ros.core.types import PersonState, Pose
 
-# --- the person model (docs/person-model.md, pooled column) -----------------------------
-SPEED_UP = 0.42  # m/s^2, max_speed_up_accel
-TOP_SPEED = 1.92  # m/s, max_walking_speed
-STOP_DECEL = 0.65  # m/s^2, max_stop_decel
-WALK_OFF_ACCEL = 0.94  # m/s^2, walk_off_accel
-CONE = math.radians(121.0)  # walk_off_cone_half_angle_deg
+CONE = math.radians(121.0)  # the person model's walk_off_cone_half_angle_deg
 
 # --- the look-ahead ---------------------------------------------------------------------
 HORIZON = 1.5  # s

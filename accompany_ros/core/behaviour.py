@@ -16,11 +16,13 @@ Stages, in the order one control step runs them:
     follow      the following method's own rules (admittance's reference, the inner loop)
     shape       caps on the following command, every method alike
     override    a manoeuvre that replaces the command, in precedence order
-    (then the avoidance term, the command limiter and the safety limiter, the last word)
+    limiter     the safety limiter's own rules (after the avoidance term and the command
+                limiter: the last word)
 
 A switch is ``rules.<name>`` (a bool, read-only at run time like ``limits.*``) unless the
 rule had one before (``formation.enabled``, ``give_way_*.enabled``, ``target_margin``, the
-estimator's windows): then that parameter, with its off value. :func:`paper_literal`
+estimator's windows, the safety limiter's look-ahead): then that parameter, with its off
+value. :func:`paper_literal`
 switches every rule off: what is left is the paper's law with its limits.
 
 :data:`MODES` names what the robot is doing at a step, in precedence order; the
@@ -34,7 +36,7 @@ from typing import Any
 
 from accompany_ros.core.params import ControllerConfig
 
-STAGES = ("estimator", "pipeline", "side", "target", "follow", "shape", "override")
+STAGES = ("estimator", "pipeline", "side", "target", "follow", "shape", "override", "limiter")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +115,12 @@ RULES: tuple[Rule, ...] = (
          "give_way_companion.enabled", False),
     Rule("step_back", "override", "core/controller.py",
          "beside a person who steps back, step back with them"),
+    Rule("way_out", "limiter", "runtime/safety.py",
+         "the person does not cap a command the limiter finds keeps more distance than the capped one",
+         "safety.way_out_horizon", 0.0),
 )
+#: switches that are not ControllerConfig's: the estimator's and the safety limiter's parameters
+OWN_PARAMETERS = ("estimator.", "safety.")
 
 RULE_INDEX = {r.name: i for i, r in enumerate(RULES)}
 #: bit of each rule in an ``acted`` mask
@@ -155,10 +162,10 @@ def acted_names(acted: int) -> list[str]:
 
 def without(cfg: ControllerConfig, *names: str) -> ControllerConfig:
     """``cfg`` with the named rules off (those ControllerConfig holds; the estimator's
-    are its parameters': :func:`estimator_overrides`)."""
+    and the safety limiter's are their parameters': :func:`estimator_overrides`)."""
     for name in names:
         rule = RULES[RULE_INDEX[name]]
-        if rule.switch.startswith("estimator."):
+        if rule.switch.startswith(OWN_PARAMETERS):
             continue
         if not rule.switch:
             cfg = dataclasses.replace(cfg, rules=dataclasses.replace(cfg.rules, **{name: False}))

@@ -34,34 +34,37 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
-    """``--set NAME=VALUE`` (repeatable): a controller or estimator parameter on top of
-    config/controller.yaml."""
+    """``--set NAME=VALUE`` (repeatable): a controller, estimator or safety limiter
+    parameter on top of config/controller.yaml."""
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
-                        help="a controller parameter on top of config/controller.yaml, e.g. rules.anticipate=true "
-                             "(repeatable)")
+                        help="a parameter on top of config/controller.yaml, e.g. rules.anticipate=true; "
+                             "estimator.* and safety.* where the bench runs them (repeatable)")
 
 
-#: ``--set`` names under this prefix are the person estimator's (EstimatorParams, which the
-#: runtime layer owns), not the control law's
-ESTIMATOR = "estimator."
+#: ``--set`` groups that are not the control law's: the person estimator's (EstimatorParams)
+#: and the safety limiter's (SafetyParams), both owned by the runtime layer
+GROUPS = {"estimator": "person estimator", "safety": "safety limiter"}
 
 
-def configured(args: argparse.Namespace, *, estimator: bool = False) -> ControllerConfig:
-    """The shipped defaults with the command's ``--set`` overrides. A bench that runs the
-    person estimator (``estimator``) takes ``estimator.*`` names too (:func:`estimator_sets`);
-    one that sees the true person refuses them rather than ignore them."""
+def configured(args: argparse.Namespace, *, runs: tuple[str, ...] = ()) -> ControllerConfig:
+    """The shipped defaults with the command's ``--set`` overrides. A bench takes the names
+    of the :data:`GROUPS` it ``runs`` too (:func:`group_sets`), and refuses the others
+    rather than ignore them (a bench that gives the controller the true person runs no
+    estimator; the paper's tables run no safety limiter)."""
     sets = parse_sets(getattr(args, "set", None))
-    if not estimator and (names := [k for k in sets if k.startswith(ESTIMATOR)]):
-        raise UsageError(f"--set {names[0]}: this bench runs no person estimator (it gives the controller the "
-                         "true person); use a sensed run, e.g. --sensing vicon")
-    return default_config({k: v for k, v in sets.items() if not k.startswith(ESTIMATOR)})
+    for group, what in GROUPS.items():
+        if group not in runs and (names := [k for k in sets if k.startswith(group + ".")]):
+            raise UsageError(f"--set {names[0]}: this bench runs no {what}"
+                             + ("; use a sensed run, e.g. --sensing vicon" if group == "estimator" else ""))
+    return default_config({k: v for k, v in sets.items() if k.split(".", 1)[0] not in GROUPS})
 
 
-def estimator_sets(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``--set estimator.NAME=VALUE`` overrides, ``estimator.`` stripped (checked where
-    the estimator is built: ``harness.runner.estimator_params``)."""
-    return {k[len(ESTIMATOR):]: v for k, v in parse_sets(getattr(args, "set", None)).items()
-            if k.startswith(ESTIMATOR)}
+def group_sets(args: argparse.Namespace, group: str) -> dict[str, Any]:
+    """The ``--set GROUP.NAME=VALUE`` overrides of one of :data:`GROUPS`, the prefix
+    stripped (checked where that part is built: ``harness.runner.estimator_params``,
+    ``harness.runner.safety_params``)."""
+    prefix = group + "."
+    return {k[len(prefix):]: v for k, v in parse_sets(getattr(args, "set", None)).items() if k.startswith(prefix)}
 
 
 def _number_or_text(raw: str) -> Any:

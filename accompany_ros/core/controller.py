@@ -128,7 +128,6 @@ class ControlOutput:
     forced: bool = False  # in a formation the place forced (tandem, or coming back from it)
     side: str = "left"  # the side the robot walks on now
     giving_way_bystander: bool = False  # core/give_way_bystander.py: may reverse (to the safety limiter's bound)
-    giving_way_companion: bool = False  # out of the person's own way (core/give_way_companion.py): see SafetyLimiter
     mode: str = "beside"  # what the robot is doing (core/behaviour.py MODES)
     acted: int = 0  # the rules that acted at this step, core/behaviour.py BIT per rule
 
@@ -345,7 +344,7 @@ class AccompanyController:
             (FACTS["engaged"] if self.engaged else 0)
         mode = mode_of(acted, facts)
         return ControlOutput(v, w, xd, ref, force, sigma, avoiding, target.forced or bystander is not None,
-                             self.side, bystander is not None, companion is not None, mode, acted)
+                             self.side, bystander is not None, mode, acted)
 
     def request_side(self, side: str) -> bool:
         """A new side at run time: round the person's back (rule side_change_behind, with

@@ -11,7 +11,8 @@ the rule takes, of the follower's command and a dynamic window about the measure
 velocity, the one that keeps the most distance (counted up to ``intimate_radius +
 clear``; ties go to the one ending nearest X_d; obstacle contact scores lowest) and
 steps toward it at the acceleration limits. While it acts the trigger is RELEASE
-farther out, and the safety limiter does not cap the command for the person.
+farther out; the safety limiter's rule way_out lets such a command pass the person's
+cap where it checks, itself, that the command keeps more distance than the capped one.
 
 The robot never reverses for it: backing blind from a person who walks at it is no
 safer than turning away. docs/modules.md (giving way to the companion) has the reasons.

@@ -146,7 +146,7 @@ class InProcessRun:
         v, w = out.v, out.w
         if self.safety is not None:
             present = obstacles if self.env.places.static else self.env.present(t, pose, robot.v)
-            v, w = self.safety(v, w, self.dt, pose, ps, present, giving_way_companion=out.giving_way_companion)
+            v, w = self.safety(v, w, self.dt, pose, ps, present)
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out),
@@ -207,6 +207,17 @@ def estimator_params(source: str, overrides: Mapping[str, Any] | None = None) ->
         return build(EstimatorParams, overrides)
     except ParameterError as err:
         raise ParameterError(f"estimator: {err}") from err
+
+
+def safety_params(overrides: Mapping[str, Any] | None = None) -> SafetyParams | None:
+    """The safety limiter's parameters with ``overrides`` (names without ``safety.``; a
+    bad one is a ParameterError); None without overrides: the shipped limiter."""
+    if not overrides:
+        return None
+    try:
+        return build(SafetyParams, overrides)
+    except ParameterError as err:
+        raise ParameterError(f"safety: {err}") from err
 
 
 def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
@@ -271,15 +282,18 @@ def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: 
 
 
 def run_sensing(sc: Scenario, cfg: ControllerConfig, sensing: str, seed: int | None = None,
-                sensor: SensorParams | None = None, estimator: Mapping[str, Any] | None = None) -> Trajectory:
+                sensor: SensorParams | None = None, estimator: Mapping[str, Any] | None = None,
+                safety: Mapping[str, Any] | None = None) -> Trajectory:
     """One scenario as the robot would see it: ``sensing`` is a pose source of
     :data:`SENSING` (:func:`run_sensed`, the node's pipeline) or ``truth`` (:func:`run`, the
     true person state straight into the controller, as in the paper's tables). ``sensor``
     overrides the source's parameters (noise, faults); its ``source`` field is replaced.
-    ``estimator`` overrides the tracker's parameters (:func:`estimator_params`)."""
+    ``estimator`` and ``safety`` override the tracker's and the safety limiter's parameters
+    (:func:`estimator_params`, :func:`safety_params`; truth runs neither)."""
     if sensing == "truth":
         return run(sc, cfg)
     if sensing not in SOURCES:
         raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
     sensor = dataclasses.replace(sensor or SensorParams(), source=sensing)
-    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed, estimator_params(sensing, estimator))
+    return run_sensed(sc, cfg, sensor, sc.seed if seed is None else seed, estimator_params(sensing, estimator),
+                      safety_params(safety))

@@ -366,8 +366,9 @@ class Pipeline:
             v, w = self.safety.limit(v, w, dt, braking=out is None)
         else:
             present = self.current_obstacles(now, robot, predicted=False)
-            v, w = self.safety(v, w, dt, robot, person, present, braking=out is None,
-                               giving_way_companion=out is not None and out.giving_way_companion)
+            v, w = self.safety(v, w, dt, robot, person, present, braking=out is None)
+            if self.safety.status.way_out:
+                self._acted |= BIT["way_out"]
         self.sup.published(v, w)
         if out is not None:
             self.last_out = out

@@ -6,10 +6,14 @@ Applied after the controller (and after the stop ramp), in this order:
    obstacle only as fast as it can still stop before the hard minimum: the closing
    speed ``v cos(phi)`` is capped at the speed from which a brake at ``decel`` after
    ``reaction_time`` stops within the free distance (a person walking toward the robot
-   uses up part of it). It only scales ``v`` toward zero, never creates motion. While
-   the controller gives way to the companion (core/give_way_companion.py) the person
-   does not cap the command, chosen as it keeps more distance than stopping; obstacles
-   still do.
+   uses up part of it). It only scales ``v`` toward zero, never creates motion.
+   **Way out** (rule ``way_out``, switch ``safety.way_out_horizon``): the person does not
+   cap a command the limiter itself finds keeps WAY_OUT_GAIN more distance than the
+   capped one over that look-ahead with the person walking on, and no less (or beyond
+   ``person_min + buffer``) should they stop as hard as people do (the person model's
+   STOP_DECEL, docs/person-model.md). Moving out of the way of a
+   person who walks at the robot (core/give_way_companion.py chooses such commands) is
+   safer than stopping in it. Obstacles always cap.
 2. **Soft start** (:meth:`SafetyLimiter.start_ramp`): when the controller takes over
    again, the velocity box grows over ``resume_ramp`` from the last command's speed.
 3. **Limits**: the velocity box and acceleration limits of
@@ -29,11 +33,17 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from accompany_ros.core.limits import Limiter, clamp, ramp, stopping_speed
+from accompany_ros.core.limits import Limiter, clamp, ramp, step_toward, stopping_speed
+from accompany_ros.core.motion import STOP_DECEL
 from accompany_ros.core.params import LimitParams, param
 from accompany_ros.core.types import PersonState, Pose
 
 NO_OBSTACLES: NDArray[np.float64] = np.zeros((0, 3))
+#: time step of the way-out check's look-ahead, s
+WAY_OUT_STEP = 0.05
+#: a way out keeps at least this much more distance than the capped command, m: where both
+#: meet the person, the two closest approaches differ by the look-ahead's discretisation
+WAY_OUT_GAIN = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +65,9 @@ class SafetyParams:
                                "or step back), clearance behind permitting; 0 = never reverse", "m/s", 0.0, 5.0)
     emergency_dw: float = param(3.0, "the stop path stops turning at least this hard, whatever limits.dw_max",
                                 "rad/s^2", 0.1, 100.0)
+    way_out_horizon: float = param(1.0, "rule way_out: the person does not cap a command that keeps more distance "
+                                   "than the capped one over this look-ahead with the person walking on, and no "
+                                   "less should they stop (0 = off)", "s", 0.0, 5.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +79,7 @@ class SafetyStatus:
     clearance_person: float  # centre distance minus person_min (m)
     clearance_obstacle: float  # smallest edge clearance minus obstacle_min (m)
     scaled: bool  # the clearance rule changed v
+    way_out: bool = False  # the person's cap was lifted for a way out (rule way_out)
 
 
 class SafetyLimiter:
@@ -137,28 +151,28 @@ class SafetyLimiter:
             self.limiter.p = self.limits
 
     def __call__(self, v: float, w: float, dt: float, robot: Pose, person: PersonState | None,
-                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False,
-                 giving_way_companion: bool = False) -> tuple[float, float]:
-        """``giving_way_companion``: the controller is moving out of the person's own way
-        (core/give_way_companion.py), with a command chosen to keep more distance over its look
-        ahead than stopping would: the person does not cap it (obstacles still do)."""
+                 obstacles: NDArray[np.float64] = NO_OBSTACLES, braking: bool = False) -> tuple[float, float]:
         if not (math.isfinite(v) and math.isfinite(w)):
             v, w = 0.0, 0.0
         v_in = v
         if self.p.enabled:
-            v = self._clearance(v, robot, person, obstacles, giving_way_companion)
+            v = self._clearance(v, w, robot, person, obstacles, way_out=not braking)
         if v != v_in:
             self.scaled_steps += 1
         self.status = dataclasses.replace(self.status, scaled=v != v_in)
         return self.limit(v, w, dt, braking)
 
-    def _clearance(self, v: float, robot: Pose, person: PersonState | None,
-                   obstacles: NDArray[np.float64], giving_way_companion: bool = False) -> float:
+    def _clearance(self, v: float, w: float, robot: Pose, person: PersonState | None,
+                   obstacles: NDArray[np.float64], way_out: bool) -> float:
+        """The clearance rule; ``way_out``: rule way_out may lift the person's cap (not on
+        the stop path, whose person may be stale)."""
         p = self.p
+        allow_way_out = way_out and p.way_out_horizon > 0.0
         hx, hy = math.cos(robot.th), math.sin(robot.th)
         cap = math.inf
         limiting = ""
         c_person = c_obst = math.inf
+        lifted = False
         if person is not None and all(math.isfinite(x) for x in (person.x, person.y)):
             dx, dy = person.x - robot.x, person.y - robot.y
             dist = math.hypot(dx, dy)
@@ -167,7 +181,9 @@ class SafetyLimiter:
             toward = 0.0
             if p.person_motion and dist > 1e-9:
                 toward = max(-(dx * person.vx + dy * person.vy) / dist, 0.0)
-            c = math.inf if giving_way_companion else self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
+            c = self._cap(dx, dy, dist, c_person - p.buffer, toward, hx, hy, v)
+            if c < abs(v) and allow_way_out and self._way_out(v, w, c, robot, person):
+                c, lifted = math.inf, True
             if c < cap:
                 cap, limiting = c, "person"
         for ox, oy, r in obstacles:
@@ -178,10 +194,45 @@ class SafetyLimiter:
             c = self._cap(dx, dy, dist, clear - p.buffer, 0.0, hx, hy, v)
             if c < cap:
                 cap, limiting = c, "obstacle"
-        self.status = SafetyStatus(cap, limiting, c_person, c_obst, False)
+        self.status = SafetyStatus(cap, limiting, c_person, c_obst, False, lifted)
         if abs(v) > cap:
             v = math.copysign(cap, v)
         return v
+
+    def _way_out(self, v: float, w: float, cap: float, robot: Pose, person: PersonState) -> bool:
+        """Rule way_out: (v, w) keeps WAY_OUT_GAIN more than the distance the person's cap
+        would keep with the person walking on at their velocity, and no less (or beyond
+        person_min + buffer) should they stop at STOP_DECEL; the robot starts from the last published command
+        and moves at the acceleration limits (module docstring)."""
+        lim = self.limits
+        v, w = clamp(v, self.v_min, lim.v_max), clamp(w, -lim.w_max, lim.w_max)  # as the limits will pass it
+        walk_cmd, stop_cmd = self._closest(v, w, robot, person)
+        walk_cap, stop_cap = self._closest(math.copysign(cap, v), w, robot, person)
+        return walk_cmd >= walk_cap + WAY_OUT_GAIN and \
+            (stop_cmd >= stop_cap or stop_cmd >= self.p.person_min + self.p.buffer)
+
+    def _closest(self, v: float, w: float, robot: Pose, person: PersonState) -> tuple[float, float]:
+        """The robot's closest approach under (v, w) over way_out_horizon to the person
+        walking on at their velocity, and to the person stopping on their line as hard as
+        people do (STOP_DECEL, m)."""
+        lim = self.limits
+        v0, w0 = self.limiter.prev or (0.0, 0.0)
+        x, y, th = robot.x, robot.y, robot.th
+        walking = stopping = math.inf
+        speed = math.hypot(person.vx, person.vy)
+        t_stop = speed / STOP_DECEL
+        n = max(int(round(self.p.way_out_horizon / WAY_OUT_STEP)), 1)
+        for k in range(1, n + 1):
+            t = k * WAY_OUT_STEP
+            vk = step_toward(v0, v, lim.a_max * t)
+            th += step_toward(w0, w, lim.dw_max * t) * WAY_OUT_STEP
+            x += vk * math.cos(th) * WAY_OUT_STEP
+            y += vk * math.sin(th) * WAY_OUT_STEP
+            walking = min(walking, math.hypot(x - person.x - person.vx * t, y - person.y - person.vy * t))
+            tb = min(t, t_stop)
+            f = (tb - 0.5 * STOP_DECEL * tb * tb / max(speed, 1e-9)) if speed > 0.0 else 0.0  # share of v walked
+            stopping = min(stopping, math.hypot(x - person.x - person.vx * f, y - person.y - person.vy * f))
+        return walking, stopping
 
     def _cap(self, dx: float, dy: float, dist: float, gap: float, toward: float, hx: float, hy: float,
              v: float) -> float:

@@ -185,7 +185,9 @@ def estimator_overrides(*names: str) -> dict[str, Any]:
 
 def paper_literal(cfg: ControllerConfig) -> ControllerConfig:
     """``cfg`` with every rule off: the paper's law, its limits and the safety limiter
-    (the estimator's parameters: :func:`estimator_overrides` of every rule)."""
+    (the estimator's rules are its parameters, :func:`estimator_overrides` of every rule;
+    the limiter's ``way_out`` is ``safety.way_out_horizon``, and the paper's tables run
+    no limiter)."""
     return without(cfg, *RULE_INDEX)
 
 

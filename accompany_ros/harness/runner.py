@@ -15,13 +15,13 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from accompany_ros.core.accompany import alpha_desired
-from accompany_ros.core.behaviour import MODE_INDEX
+from accompany_ros.core.behaviour import BIT, MODE_INDEX
 from accompany_ros.core.controller import NO_OBSTACLES, AccompanyController, ControlOutput
 from accompany_ros.core.frames import FrameParams
 from accompany_ros.core.params import BaseParams, ControllerConfig, ParameterError, build, config_dir, load_params_file
@@ -38,6 +38,8 @@ from accompany_ros.sim.person import PersonModel
 from accompany_ros.sim.places import SENSOR_RANGE, Places
 from accompany_ros.sim.scenario import Scenario, check_steps
 from accompany_ros.sim.world import SOURCES, SensorParams, SimWorld, WorldParams
+
+T = TypeVar("T")
 
 #: how the controller sees the person: a sim pose source through the robot's chain, or the truth
 SENSING = (*SOURCES, "truth")
@@ -144,13 +146,16 @@ class InProcessRun:
         movers = None if self.env.places.static else self.env.movers(t, pose)
         out = self.ctrl.step(t, pose, (robot.v, robot.w), ps, obstacles, movers)
         v, w = out.v, out.w
+        acted = out.acted
         if self.safety is not None:
             present = obstacles if self.env.places.static else self.env.present(t, pose, robot.v)
             v, w = self.safety(v, w, self.dt, pose, ps, present)
+            if self.safety.status.way_out:  # the limiter's own rule, logged as the pipeline logs it
+                acted |= BIT["way_out"]
         robot.step(v, w, self.dt)
         return (t, pose.x, pose.y, pose.th, ps.x, ps.y, ps.th, v, w,
                 out.desired.x, out.desired.y, out.reference.x, out.reference.y, alpha_desired(out.side), _forced(out),
-                float(out.acted), float(MODE_INDEX[out.mode]))
+                float(acted), float(MODE_INDEX[out.mode]))
 
 
 def run(scenario: Scenario, cfg: ControllerConfig, base: BaseParams | None = None,
@@ -200,13 +205,10 @@ def estimator_params(source: str, overrides: Mapping[str, Any] | None = None) ->
     :func:`run_sensed` then picks the source's own tracker."""
     if not overrides:
         return None
-    try:
-        if source == "amfitrack":
-            return load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml", "controller", "estimator.",
-                                    overrides=overrides)
-        return build(EstimatorParams, overrides)
-    except ParameterError as err:
-        raise ParameterError(f"estimator: {err}") from err
+    if source == "amfitrack":
+        return _named("estimator", lambda: load_params_file(EstimatorParams, config_dir() / "amfitrack.yaml",
+                                                            "controller", "estimator.", overrides=overrides))
+    return _named("estimator", lambda: build(EstimatorParams, overrides))
 
 
 def safety_params(overrides: Mapping[str, Any] | None = None) -> SafetyParams | None:
@@ -214,10 +216,15 @@ def safety_params(overrides: Mapping[str, Any] | None = None) -> SafetyParams | 
     bad one is a ParameterError); None without overrides: the shipped limiter."""
     if not overrides:
         return None
+    return _named("safety", lambda: build(SafetyParams, overrides))
+
+
+def _named(group: str, make: Callable[[], T]) -> T:
+    """``make()``, a bad parameter's error naming its ``--set`` group."""
     try:
-        return build(SafetyParams, overrides)
+        return make()
     except ParameterError as err:
-        raise ParameterError(f"safety: {err}") from err
+        raise ParameterError(f"{group}: {err}") from err
 
 
 def run_sensed(sc: Scenario, cfg: ControllerConfig, sensor: SensorParams, seed: int,
